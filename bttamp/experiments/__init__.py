@@ -1,1 +1,10 @@
-"""bttamp.experiments."""
+"""Experiments: one module per thesis figure or table, each run by ``bttamp run CONFIG``.
+
+A module defines ``Config`` (a :class:`bttamp.config.ExperimentConfig`) and
+``run(cfg, out) -> dict``. It is registered here by name and imported lazily,
+so ``bttamp list`` stays fast.
+"""
+
+EXPERIMENTS: dict[str, str] = {
+    "push_demo": "bttamp.experiments.push_demo",
+}
