@@ -30,6 +30,7 @@ class CassieModelConfig:
         ``"feet"`` keeps only the two foot capsules against the floor (fastest);
         ``"feet_pelvis"`` also keeps the pelvis colliders so a fall is caught by the floor.
       cone: friction cone, ``"pyramidal"`` (MuJoCo default) or ``"elliptic"``.
+      gravity: world gravity; menagerie's scene turns it off, bttamp turns it on.
     """
 
     timestep: float = 0.0005
@@ -37,6 +38,7 @@ class CassieModelConfig:
     ls_iterations: int = 8
     collision: Literal["full", "feet", "feet_pelvis"] = "feet_pelvis"
     cone: Literal["pyramidal", "elliptic"] = "pyramidal"
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)  # m/s^2
 
     def __post_init__(self):
         if self.timestep <= 0:
@@ -65,6 +67,8 @@ def build_model(config: CassieModelConfig = CassieModelConfig()) -> mujoco.MjMod
     with their gears and torque limits, and all sensors are kept as menagerie has them.
     """
     spec = load_spec(names.ROBOT, names.SCENE_ENTRY)
+    # menagerie's scene.xml sets gravity="0 0 0" (a viewer default); bttamp simulates with gravity.
+    spec.option.gravity = config.gravity
     spec.option.timestep = config.timestep
     spec.option.iterations = config.iterations
     spec.option.ls_iterations = config.ls_iterations
