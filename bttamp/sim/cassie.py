@@ -127,7 +127,8 @@ def pelvis_yaw(quat: jax.Array) -> jax.Array:
 class CassieEnv(Env):
     """Menagerie Cassie with MJX physics; see the module docstring for the interface."""
 
-    def __init__(self, config: CassieEnvConfig = CassieEnvConfig()):
+    def __init__(self, config: CassieEnvConfig | None = None):
+        config = CassieEnvConfig() if config is None else config
         self.config = config
         self.mj_model = build_model(config.model)
         self.sys = mjx.put_model(self.mj_model)

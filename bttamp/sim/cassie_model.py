@@ -60,12 +60,13 @@ def _keep_collider(geom: mujoco.MjsGeom, body_name: str, collision: str) -> bool
     return collision == "feet_pelvis" and body_name == names.PELVIS_BODY
 
 
-def build_model(config: CassieModelConfig = CassieModelConfig()) -> mujoco.MjModel:
+def build_model(config: CassieModelConfig | None = None) -> mujoco.MjModel:
     """Compiles the menagerie Cassie scene with the edits of ``config``.
 
     The springs, both closed-loop linkages per leg (4 connect equalities), the 10 motors
     with their gears and torque limits, and all sensors are kept as menagerie has them.
     """
+    config = CassieModelConfig() if config is None else config
     spec = load_spec(names.ROBOT, names.SCENE_ENTRY)
     # menagerie's scene.xml sets gravity="0 0 0" (a viewer default); bttamp simulates with gravity.
     spec.option.gravity = config.gravity
