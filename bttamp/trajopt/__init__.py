@@ -1,1 +1,47 @@
-"""bttamp.trajopt."""
+"""bttamp.trajopt: whole-body trajectory optimisation for Cassie (thesis §3.3.6, eq. 3.5-3.7)."""
+
+from bttamp.trajopt._cassie_model import CassieTOModel as CassieTOModel
+from bttamp.trajopt._cassie_model import LoopConstraint as LoopConstraint
+from bttamp.trajopt._cassie_model import cassie_to_model as cassie_to_model
+from bttamp.trajopt._cassie_model import cassie_to_spec as cassie_to_spec
+from bttamp.trajopt._cassie_model import home_configuration as home_configuration
+from bttamp.trajopt._dynamics import Kinematics as Kinematics
+from bttamp.trajopt._dynamics import com_position_velocity as com_position_velocity
+from bttamp.trajopt._dynamics import crba as crba
+from bttamp.trajopt._dynamics import kinematics as kinematics
+from bttamp.trajopt._dynamics import passive_force as passive_force
+from bttamp.trajopt._dynamics import point_jacobian as point_jacobian
+from bttamp.trajopt._dynamics import point_position as point_position
+from bttamp.trajopt._dynamics import point_velocity_acceleration as point_velocity_acceleration
+from bttamp.trajopt._dynamics import quat_to_mat as quat_to_mat
+from bttamp.trajopt._dynamics import rnea as rnea
+from bttamp.trajopt._tree import JOINT_BALL as JOINT_BALL
+from bttamp.trajopt._tree import JOINT_FREE as JOINT_FREE
+from bttamp.trajopt._tree import JOINT_HINGE as JOINT_HINGE
+from bttamp.trajopt._tree import JOINT_SLIDE as JOINT_SLIDE
+from bttamp.trajopt._tree import KinematicTree as KinematicTree
+from bttamp.trajopt._tree import tree_from_mujoco as tree_from_mujoco
+
+__all__ = [
+    "CassieTOModel",
+    "LoopConstraint",
+    "cassie_to_model",
+    "cassie_to_spec",
+    "home_configuration",
+    "Kinematics",
+    "com_position_velocity",
+    "crba",
+    "kinematics",
+    "passive_force",
+    "point_jacobian",
+    "point_position",
+    "point_velocity_acceleration",
+    "quat_to_mat",
+    "rnea",
+    "JOINT_BALL",
+    "JOINT_FREE",
+    "JOINT_HINGE",
+    "JOINT_SLIDE",
+    "KinematicTree",
+    "tree_from_mujoco",
+]
