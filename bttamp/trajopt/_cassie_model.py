@@ -74,6 +74,7 @@ def cassie_to_spec() -> tuple[mujoco.MjSpec, tuple[LoopConstraint, ...]]:
         BASE_JOINTS,
         ["slide"] * 3 + ["hinge"] * 3,
         np.eye(3).tolist() + [[0, 0, 1], [0, 1, 0], [1, 0, 0]],
+        strict=True,
     ):
         pelvis.add_joint(
             name=name, type=getattr(mujoco.mjtJoint, f"mjJNT_{typ.upper()}"), axis=axis
