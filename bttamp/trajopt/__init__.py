@@ -5,6 +5,15 @@ from bttamp.trajopt._cassie_model import LoopConstraint as LoopConstraint
 from bttamp.trajopt._cassie_model import cassie_to_model as cassie_to_model
 from bttamp.trajopt._cassie_model import cassie_to_spec as cassie_to_spec
 from bttamp.trajopt._cassie_model import home_configuration as home_configuration
+from bttamp.trajopt._collocation import HERMITE_SIMPSON as HERMITE_SIMPSON
+from bttamp.trajopt._collocation import TRAPEZOIDAL as TRAPEZOIDAL
+from bttamp.trajopt._collocation import CollocationTable as CollocationTable
+from bttamp.trajopt._collocation import collocation_defects as collocation_defects
+from bttamp.trajopt._collocation import hermite_interpolate as hermite_interpolate
+from bttamp.trajopt._collocation import interval_slices as interval_slices
+from bttamp.trajopt._collocation import mesh_size as mesh_size
+from bttamp.trajopt._collocation import mesh_times as mesh_times
+from bttamp.trajopt._collocation import quadrature_weights as quadrature_weights
 from bttamp.trajopt._dynamics import Kinematics as Kinematics
 from bttamp.trajopt._dynamics import com_position_velocity as com_position_velocity
 from bttamp.trajopt._dynamics import crba as crba
@@ -23,6 +32,15 @@ from bttamp.trajopt._tree import KinematicTree as KinematicTree
 from bttamp.trajopt._tree import tree_from_mujoco as tree_from_mujoco
 
 __all__ = [
+    "CollocationTable",
+    "HERMITE_SIMPSON",
+    "TRAPEZOIDAL",
+    "collocation_defects",
+    "hermite_interpolate",
+    "interval_slices",
+    "mesh_size",
+    "mesh_times",
+    "quadrature_weights",
     "CassieTOModel",
     "LoopConstraint",
     "cassie_to_model",
