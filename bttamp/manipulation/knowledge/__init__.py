@@ -31,12 +31,21 @@ from bttamp.manipulation.knowledge._generated import (
     Tool,
     ToolRack,
 )
+from bttamp.manipulation.knowledge._logical import LogicalStore
+from bttamp.manipulation.knowledge._metric import (
+    KINDS,
+    AbstractMetricStore,
+    MetricRecord,
+    SQLiteMetricStore,
+    pose_value,
+)
 from bttamp.manipulation.knowledge._pddl_types import (
     is_subtype,
     pddl_constants,
     pddl_type_parents,
     pddl_types_text,
 )
+from bttamp.manipulation.knowledge._perception import compose, push_fiducial_pose, quat_mul
 from bttamp.manipulation.knowledge._scene import PREDICATES_PATH, assembly_scene_xml
 from bttamp.manipulation.knowledge._schema import (
     SCHEMA_PATH,
@@ -46,6 +55,15 @@ from bttamp.manipulation.knowledge._schema import (
 )
 
 __all__ = [
+    "KINDS",
+    "AbstractMetricStore",
+    "LogicalStore",
+    "MetricRecord",
+    "SQLiteMetricStore",
+    "compose",
+    "pose_value",
+    "push_fiducial_pose",
+    "quat_mul",
     "CLASSES",
     "PREDICATES_PATH",
     "SCHEMA_PATH",
