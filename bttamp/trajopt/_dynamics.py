@@ -30,7 +30,7 @@ import numpy as np
 from bttamp.trajopt._tree import JOINT_BALL, JOINT_FREE, JOINT_HINGE, JOINT_SLIDE, KinematicTree
 
 __all__ = ["Kinematics", "kinematics", "rnea", "crba", "passive_force", "point_position"]
-__all__ += ["point_jacobian", "point_velocity_acceleration", "com_position_velocity"]
+__all__ += ["body_motion", "point_jacobian", "point_velocity_acceleration", "com_position_velocity"]
 __all__ += ["quat_to_mat"]
 
 
@@ -281,17 +281,25 @@ def point_jacobian(tree: KinematicTree, kin: Kinematics, body: int, point):
     return ca.horzcat(*jp), ca.horzcat(*jr)
 
 
-def point_velocity_acceleration(tree: KinematicTree, q, v, a, body: int, point, kin=None):
+def point_velocity_acceleration(
+    tree: KinematicTree, q, v, a, body: int, point, kin=None, motion=None
+):
     """World velocity (3,) and classical acceleration (3,) of a body point, gravity excluded.
 
     With ``a = 0`` the acceleration is the ``Jdot v`` term of the point's Jacobian.
+    ``motion`` is ``body_motion(tree, kin, v, a)``, to share one pass between points.
     """
     kin = kinematics(tree, q) if kin is None else kin
-    V, A = _motion_pass(tree, kin, v, a, gravity=False)
+    V, A = body_motion(tree, kin, v, a) if motion is None else motion
     P = point_position(kin, body, point)
     vel = V[body][1] + ca.cross(V[body][0], P)
     acc = A[body][1] + ca.cross(A[body][0], P) + ca.cross(V[body][0], vel)
     return vel, acc
+
+
+def body_motion(tree: KinematicTree, kin: Kinematics, v, a, gravity: bool = False):
+    """Body spatial velocities and accelerations, lists of (omega, v_O) pairs (world frame)."""
+    return _motion_pass(tree, kin, v, a, gravity)
 
 
 def com_position_velocity(tree: KinematicTree, q, v, kin=None):

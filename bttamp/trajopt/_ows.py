@@ -1,0 +1,439 @@
+"""The one-walking-step (OWS) trajectory optimisation of thesis eq. 3.5, casadi + IPOPT (MUMPS).
+
+An OWS goes from an apex keyframe over stance foot ``s`` to the next apex keyframe over the
+new stance foot ``w``: domain 1 (stance s, w swings and lands at the foot placement), the
+plastic-impact reset map of w, domain 2 (stance w, s lifts off and swings).
+
+    min   sum_j sum_i  Omega_j h_j w_i |u_i^j|^2                              (3.5, cost)
+    s.t.  M a + C v + G - passive = B u + J_c^T lam_c + J_l^T lam_l           (dynamics)
+          J_c a + Jdot_c v = 0,  J_l a + Jdot_l v = 0   (stance foot, achilles loops)
+          Hermite-Simpson defects of x = (q, v), xdot = (v, a)            (collocation)
+          v^+ = Delta(v^-): M (v^+ - v^-) = J_w^T Lam_c + J_l^T Lam_l,
+                            J_w v^+ = 0, J_l v^+ = 0                       (reset map)
+          lam_z >= 0, |lam_x|, |lam_y| <= mu/sqrt(2) lam_z  (linearised friction pyramid)
+          joint ranges, torque limits gear * ctrlrange, pelvis tilt, swing height (E_kin)
+          l_min^2 - |FK_l - FK_r|^2 <= 0 per point pair                     (3.6, 3.7)
+          apex CoM position (x, y, z), velocity (x, y, 0), foot placement  (E_key)
+
+Holonomic constraints (stance foot, rods) are imposed on position and velocity at the first
+knot of each domain and on acceleration at every stage point; between knots they hold to the
+collocation accuracy (:func:`verify_solution` measures the drift with MuJoCo).
+
+The NLP is built once per stance leg with the keyframes and foot placement as parameters, so
+gait-library solves reuse it and can be warm-started from a neighbour's solution.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import NamedTuple
+
+import casadi as ca
+import numpy as np
+
+from bttamp.trajopt._cassie_functions import (
+    DEFAULT_COLLISION_PAIRS,
+    N_CONTACT,
+    N_LOOP,
+    CassieFunctions,
+    CollisionPair,
+    cassie_functions,
+)
+from bttamp.trajopt._cassie_model import (
+    FOOT_HEEL,
+    FOOT_RADIUS,
+    FOOT_TOE,
+    LEGS,
+    CassieTOModel,
+    cassie_to_model,
+    home_configuration,
+)
+from bttamp.trajopt._collocation import (
+    HERMITE_SIMPSON,
+    TRAPEZOIDAL,
+    collocation_defects,
+    mesh_size,
+    mesh_times,
+    quadrature_weights,
+)
+from bttamp.trajopt._nlp import NLPBuilder
+
+__all__ = ["OWSConfig", "Keyframe", "Transition", "OWSSolution", "OWSProblem", "TABLES"]
+
+TABLES = {t.name: t for t in (HERMITE_SIMPSON, TRAPEZOIDAL)}
+FOOT_HALF = 0.5 * float(np.linalg.norm(np.subtract(FOOT_TOE, FOOT_HEEL)))  # m, 0.080
+U_REF = 100.0  # N m, cost scale: the cost is sum |u|^2 / U_REF^2 (same minimiser)
+SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclasses.dataclass(frozen=True)
+class OWSConfig:
+    """Settings of the OWS NLP (physics apart: those come from the MuJoCo model)."""
+
+    n_intervals: int = 8  # collocation intervals per single-stance domain
+    table: str = "hermite_simpson"  # a key of TABLES
+    duration_min: float = 0.25  # s, each single-stance domain
+    duration_max: float = 0.45  # s
+    apex_height: float = 0.89  # m, CoM height at both keyframes
+    friction: float = 0.6  # Coulomb coefficient mu (pyramid half-width mu / sqrt(2))
+    swing_clearance: float = 0.05  # m, swing toe/heel height above ground at the apexes
+    pelvis_tilt_max: float = 0.25  # rad, |roll| and |pitch|
+    pelvis_yaw_max: float = 0.25  # rad
+    max_speed: float = 12.0  # rad/s or m/s, every generalised velocity
+    max_accel: float = 300.0  # rad/s^2 or m/s^2
+    max_step: float = 0.75  # m, kinematic pre-check on the foot-placement distance
+    collision_pairs: tuple[CollisionPair, ...] = DEFAULT_COLLISION_PAIRS
+    tol: float = 1e-3  # IPOPT tol, as in the thesis
+    constr_viol_tol: float = 1e-4  # IPOPT absolute constraint violation tolerance
+    max_iter: int = 1000
+    print_level: int = 0  # IPOPT verbosity (0: quiet)
+    linear_solver: str = "mumps"
+    expand: bool = True  # expand the NLP to SX (faster evaluations, slower build)
+
+    def __post_init__(self):
+        if self.table not in TABLES:
+            raise ValueError(f"OWSConfig.table: unknown {self.table!r}; known: {sorted(TABLES)}")
+        if not 0 < self.duration_min <= self.duration_max:
+            raise ValueError("OWSConfig: need 0 < duration_min <= duration_max")
+        if self.n_intervals < 2:
+            raise ValueError("OWSConfig.n_intervals must be >= 2")
+
+
+class Keyframe(NamedTuple):
+    """An apex keyframe (thesis def. 3.3.2), relative to its stance-foot centre."""
+
+    com_pos: tuple[float, float]  # m, CoM (sagittal x, lateral y) minus stance-foot centre
+    com_vel: tuple[float, float]  # m/s, CoM velocity (x, y)
+
+
+class Transition(NamedTuple):
+    """A keyframe transition (k^c, k^n) with the foot placement between them."""
+
+    start: Keyframe  # relative to the initial stance foot
+    end: Keyframe  # relative to the new stance foot
+    step: tuple[float, float]  # m, new stance-foot centre minus the old one (x, y)
+    stance: str = "left"  # initial stance leg, one of LEGS
+
+
+class OWSSolution(NamedTuple):
+    """Result of one OWS solve; arrays are per domain, stage points along the last axis."""
+
+    feasible: bool
+    reason: str  # "" when feasible, otherwise why not
+    status: str  # IPOPT return status (or "pre-check" / "exception")
+    solve_time: float  # s, wall clock of the IPOPT call
+    iterations: int
+    cost: float  # sum |u|^2 dt, N^2 m^2 s
+    durations: np.ndarray  # (2,) s
+    t: tuple[np.ndarray, np.ndarray]  # (P,) s, stage times of each domain (domain 2 from 0)
+    q: tuple[np.ndarray, np.ndarray]  # (nq, P)
+    v: tuple[np.ndarray, np.ndarray]  # (nv, P)
+    a: tuple[np.ndarray, np.ndarray]  # (nv, P)
+    u: tuple[np.ndarray, np.ndarray]  # (nu, P) N m joint torques
+    lam: tuple[np.ndarray, np.ndarray]  # (N_CONTACT, P) N stance contact forces
+    impulse: np.ndarray  # (N_CONTACT,) N s, landing impulse of the new stance foot
+    x: np.ndarray | None  # the raw NLP solution vector (warm starts)
+    violations: list  # [(constraint group, largest violation)], largest first
+
+
+def _other(leg: str) -> str:
+    return LEGS[1 - LEGS.index(leg)]
+
+
+class OWSProblem:
+    """The OWS NLP of eq. 3.5 for the rigid Cassie model (final: wrap, do not subclass)."""
+
+    def __init__(self, config: OWSConfig | None = None, model: CassieTOModel | None = None):
+        self.config = OWSConfig() if config is None else config
+        self.model = cassie_to_model() if model is None else model
+        self.fns: CassieFunctions = cassie_functions(self.model, self.config.collision_pairs)
+        self.table = TABLES[self.config.table]
+        self.mass = float(np.sum(self.model.tree.body_mass))
+        self._solvers: dict[str, tuple] = {}
+        self._ik_cache: dict[tuple, tuple] = {}
+
+    # ------------------------------------------------------------------ NLP construction
+    def _bounds(self):
+        tree, c = self.model.tree, self.config
+        lo, hi = np.full(tree.nq, -np.inf), np.full(tree.nq, np.inf)
+        for j, name in enumerate(tree.joint_names):
+            if tree.jnt_limited[j]:
+                lo[tree.jnt_qposadr[j]], hi[tree.jnt_qposadr[j]] = tree.jnt_range[j]
+        lo[2], hi[2] = 0.5, 1.3  # pelvis height, m
+        lo[3:6] = [-c.pelvis_yaw_max, -c.pelvis_tilt_max, -c.pelvis_tilt_max]
+        hi[3:6] = [c.pelvis_yaw_max, c.pelvis_tilt_max, c.pelvis_tilt_max]
+        return lo, hi
+
+    def _friction(self, nlp: NLPBuilder, name: str, lam) -> None:
+        """Linearised pyramid per contact point; lam rows: toe x, y, z, heel z, heel y."""
+        mu = self.config.friction / np.sqrt(2.0)
+        rows = [lam[2, :], lam[3, :]]
+        for t, n in ((0, 2), (1, 2), (4, 3)):
+            rows += [mu * lam[n, :] - lam[t, :], mu * lam[n, :] + lam[t, :]]
+        nlp.constrain(name, ca.vertcat(*rows), 0.0, np.inf)
+
+    def _domain(self, nlp: NLPBuilder, j: int, stance: str):
+        """Variables and path constraints of one single-stance domain."""
+        fns, c, tab = self.fns, self.config, self.table
+        P, N = mesh_size(tab, c.n_intervals), c.n_intervals
+        qlo, qhi = self._bounds()
+        Q = nlp.variable(f"q{j}", (fns.nq, P), qlo, qhi)
+        V = nlp.variable(f"v{j}", (fns.nv, P), -c.max_speed, c.max_speed)
+        A = nlp.variable(f"a{j}", (fns.nv, P), -c.max_accel, c.max_accel)
+        U = nlp.variable(f"u{j}", (fns.nu, P), -1.0, 1.0)  # scaled by the torque limits
+        LC = nlp.variable(f"lc{j}", (N_CONTACT, P), -3.0, 3.0)  # scaled by m g
+        LL = nlp.variable(f"ll{j}", (N_LOOP, P))
+        T = nlp.variable(f"T{j}", (1, 1), c.duration_min, c.duration_max)
+        lim, mg = ca.DM(fns.actuator_limit), self.mass * 9.81
+        u = ca.diag(lim) @ U
+        res = fns.dynamics[stance].map(P)(Q, V, A, u, mg * LC, 100.0 * LL)
+        nlp.constrain(f"dynamics{j}", res)
+        h = T / N
+        X, F = ca.vertcat(Q, V).T, ca.vertcat(V, A).T
+        nlp.constrain(f"collocation{j}", collocation_defects(tab, X, F, h))
+        self._friction(nlp, f"friction{j}", LC)
+        feet = fns.feet.map(P)(Q)  # (3, 4 P): toe, heel of left, then right
+        sw = 2 * LEGS.index(_other(stance))
+        z = ca.reshape(feet[2, :], 4, P)[sw : sw + 2, :]
+        nlp.constrain(f"swing_height{j}", z, FOOT_RADIUS, np.inf)
+        nlp.constrain(f"self_collision{j}", fns.collision.map(P)(Q), -np.inf, 0.0)  # eq. 3.7
+        w = quadrature_weights(tab, N)  # times h below
+        cost = h * ca.sum2(ca.DM(w).T * ca.sum1((u / U_REF) ** 2))
+        return dict(Q=Q, V=V, A=A, U=U, LC=LC, LL=LL, T=T, z=z, cost=cost)
+
+    def _foot_target(self, centre):
+        """Contact rows (toe x, y, z, heel z, heel y) of a flat foot along +x at ``centre``."""
+        return ca.vertcat(centre[0] + FOOT_HALF, centre[1], FOOT_RADIUS, FOOT_RADIUS, centre[1])
+
+    def _keyframe(self, nlp, name, q, v, centre, pos, vel):
+        com, comv = self.fns.com(q, v)
+        nlp.constrain(
+            f"keyframe_{name}_pos", com - ca.vertcat(centre + pos, self.config.apex_height)
+        )
+        nlp.constrain(f"keyframe_{name}_vel", comv - ca.vertcat(vel, 0.0))
+
+    def _build(self, stance: str):
+        """The NLP for initial stance ``stance``; parameters: start/end keyframes, step."""
+        fns, c = self.fns, self.config
+        swing = _other(stance)
+        p = ca.MX.sym("p", 10)  # start pos, start vel, end pos, end vel, step (2 each)
+        c_s, c_w = ca.DM.zeros(2), p[8:10]
+        nlp = NLPBuilder()
+        d1, d2 = self._domain(nlp, 0, stance), self._domain(nlp, 1, swing)
+        q10, v10 = d1["Q"][:, 0], d1["V"][:, 0]
+        nlp.constrain("stance_pos0", fns.contact_pos[stance](q10) - self._foot_target(c_s))
+        nlp.constrain("stance_vel0", fns.contact_vel[stance](q10, v10))
+        nlp.constrain("loop_pos0", fns.loop_pos(q10))
+        nlp.constrain("loop_vel0", fns.loop_vel(q10, v10))
+        self._keyframe(nlp, "start", q10, v10, c_s, p[0:2], p[2:4])
+        nlp.constrain("apex_swing_start", d1["z"][:, 0], FOOT_RADIUS + c.swing_clearance, np.inf)
+        # reset map Delta at the landing of the swing foot
+        qm, vm, q20, v20 = d1["Q"][:, -1], d1["V"][:, -1], d2["Q"][:, 0], d2["V"][:, 0]
+        IC = nlp.variable("impulse_c", (N_CONTACT, 1), -2.0, 2.0)  # scaled by m * 1 m/s
+        IL = nlp.variable("impulse_l", (N_LOOP, 1))
+        nlp.constrain("reset_q", q20 - qm)
+        nlp.constrain("reset_map", fns.impact[swing](qm, vm, v20, self.mass * IC, 10.0 * IL))
+        self._friction(nlp, "impulse_friction", IC)
+        nlp.constrain("landing_pos", fns.contact_pos[swing](q20) - self._foot_target(c_w))
+        liftoff = fns.contact_vel[stance](q20, v20)
+        nlp.constrain("liftoff_vel", liftoff[[2, 3]], 0.0, np.inf)
+        q2e, v2e = d2["Q"][:, -1], d2["V"][:, -1]
+        self._keyframe(nlp, "end", q2e, v2e, c_w, p[4:6], p[6:8])
+        nlp.constrain("apex_swing_end", d2["z"][:, -1], FOOT_RADIUS + c.swing_clearance, np.inf)
+        built = nlp.build(d1["cost"] + d2["cost"], params=p)
+        opts = {
+            "ipopt.tol": c.tol,
+            "ipopt.constr_viol_tol": c.constr_viol_tol,
+            "ipopt.acceptable_tol": 10 * c.tol,
+            "ipopt.max_iter": c.max_iter,
+            "ipopt.print_level": c.print_level,
+            "ipopt.linear_solver": c.linear_solver,
+            "ipopt.mu_strategy": "adaptive",
+            "print_time": False,
+            "ipopt.sb": "yes",
+            "expand": c.expand,
+        }
+        solver = ca.nlpsol(f"ows_{stance}", "ipopt", built["nlp"], opts)
+        return solver, nlp, built
+
+    def solver(self, stance: str):
+        """The (cached) casadi solver, builder and bounds for initial stance ``stance``."""
+        if stance not in LEGS:
+            raise ValueError(f"Transition.stance: expected one of {LEGS}, got {stance!r}")
+        if stance not in self._solvers:
+            self._solvers[stance] = self._build(stance)
+        return self._solvers[stance]
+
+    # ------------------------------------------------------------------ initial guess
+    def _ik(self, on_ground: tuple[str, ...], lifted: tuple[str, ...]):
+        key = (on_ground, lifted)
+        if key not in self._ik_cache:
+            fns = self.fns
+            q, p = ca.MX.sym("q", fns.nq), ca.MX.sym("p", 7)  # centres l, r (2 each), com (3)
+            centres = {LEGS[0]: p[0:2], LEGS[1]: p[2:4]}
+            g = [fns.loop_pos(q), fns.com(q, ca.DM.zeros(fns.nv))[0] - p[4:7]]
+            lbg, ubg = [0.0] * (N_LOOP + 3), [0.0] * (N_LOOP + 3)
+            for leg in on_ground:
+                g.append(fns.contact_pos[leg](q) - self._foot_target(centres[leg]))
+                lbg += [0.0] * N_CONTACT
+                ubg += [0.0] * N_CONTACT
+            feet = fns.feet(q)
+            for leg in lifted:
+                i = 2 * LEGS.index(leg)
+                g.append(feet[2, i : i + 2].T)
+                lbg += [FOOT_RADIUS + 2 * self.config.swing_clearance] * 2
+                ubg += [np.inf] * 2
+            g.append(fns.collision(q))
+            lbg += [-np.inf] * len(self.config.collision_pairs)
+            ubg += [0.0] * len(self.config.collision_pairs)
+            qh = home_configuration(self.model)
+            w = np.ones(fns.nq)
+            w[:3] = 0.0
+            cost = ca.sumsqr(ca.DM(w) * (q - qh))
+            opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
+            solver = ca.nlpsol(
+                "ik", "ipopt", {"x": q, "p": p, "f": cost, "g": ca.vertcat(*g)}, opts
+            )
+            self._ik_cache[key] = (solver, np.array(lbg), np.array(ubg))
+        return self._ik_cache[key]
+
+    def _pose(self, on_ground, lifted, centres: dict, com) -> np.ndarray:
+        solver, lbg, ubg = self._ik(tuple(on_ground), tuple(lifted))
+        lo, hi = self._bounds()
+        qh = home_configuration(self.model)
+        qh[0:2] = np.asarray(com[:2])
+        p = np.concatenate([centres[LEGS[0]], centres[LEGS[1]], com])
+        sol = solver(x0=qh, p=p, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
+        return np.array(sol["x"]).ravel()
+
+    def initial_guess(self, tr: Transition) -> np.ndarray:
+        """A cold-start guess: kinematic poses at the apexes and the switch, interpolated.
+
+        No dynamic solution is used; the poses come from three small IK problems (feet on
+        the ground or lifted, loops closed, CoM at the keyframe), velocities from their
+        finite differences, contact forces from splitting the weight over toe and heel.
+        """
+        s, w, c = tr.stance, _other(tr.stance), self.config
+        cs, cw = np.zeros(2), np.asarray(tr.step, float)
+        centres = {s: cs, w: cw}
+        h = c.apex_height
+        com0 = np.r_[cs + tr.start.com_pos, h]
+        com2 = np.r_[cw + tr.end.com_pos, h]
+        com1 = np.r_[0.5 * (com0[:2] + com2[:2]), h]
+        q0 = self._pose([s], [w], centres, com0)
+        q1 = self._pose([s, w], [], centres, com1)
+        q2 = self._pose([w], [s], centres, com2)
+        T = 0.5 * (c.duration_min + c.duration_max)
+        P = mesh_size(self.table, c.n_intervals)
+        s_ = np.linspace(0.0, 1.0, P)
+        mg = self.mass * 9.81
+        vals = {}
+        for j, (qa, qb, leg) in enumerate(((q0, q1, s), (q1, q2, w))):
+            Q = qa[:, None] + (qb - qa)[:, None] * s_[None, :]
+            vals[f"q{j}"] = Q
+            vals[f"v{j}"] = np.repeat(((qb - qa) / T)[:, None], P, axis=1)
+            lc = np.zeros((N_CONTACT, P))
+            lc[2], lc[3] = 0.5, 0.5  # toe and heel normal forces, in units of m g
+            vals[f"lc{j}"] = lc
+            vals[f"T{j}"] = T
+            del leg
+        del mg
+        _, nlp, _ = self.solver(tr.stance)
+        return nlp.pack(vals)
+
+    # ------------------------------------------------------------------ solving
+    def precheck(self, tr: Transition) -> str:
+        """Returns why ``tr`` is kinematically impossible ("" if it passes)."""
+        if tr.stance not in LEGS:
+            raise ValueError(f"Transition.stance: expected one of {LEGS}, got {tr.stance!r}")
+        step = float(np.hypot(*tr.step))
+        if step > self.config.max_step:
+            return (
+                f"kinematic pre-check: foot placement {step:.3f} m exceeds max_step "
+                f"{self.config.max_step:.3f} m"
+            )
+        return ""
+
+    def solve(self, tr: Transition, x0: np.ndarray | None = None) -> OWSSolution:
+        """Solves the OWS NLP for transition ``tr`` (cold start unless ``x0`` is given).
+
+        Never raises for an infeasible or failed solve: ``feasible`` is False and ``reason``
+        says why (pre-check, IPOPT status with the most violated constraint group, or the
+        exception text).
+        """
+        reason = self.precheck(tr)
+        if reason:
+            return self._failed("pre-check", reason)
+        solver, nlp, built = self.solver(tr.stance)
+        p = np.concatenate(
+            [tr.start.com_pos, tr.start.com_vel, tr.end.com_pos, tr.end.com_vel, tr.step]
+        )
+        try:
+            x0 = self.initial_guess(tr) if x0 is None else x0
+            t0 = time.perf_counter()
+            sol = solver(
+                x0=x0, p=p, lbx=built["lbx"], ubx=built["ubx"], lbg=built["lbg"], ubg=built["ubg"]
+            )
+            dt = time.perf_counter() - t0
+        except RuntimeError as e:  # casadi evaluation errors
+            return self._failed("exception", f"solver raised: {e}")
+        stats = solver.stats()
+        status = stats.get("return_status", "unknown")
+        x, g = np.array(sol["x"]).ravel(), np.array(sol["g"]).ravel()
+        viol = nlp.violations(g, x)
+        feasible = status in SUCCESS and viol[0][1] <= 10 * self.config.constr_viol_tol
+        reason = (
+            ""
+            if feasible
+            else (
+                f"IPOPT {status} after {stats.get('iter_count', -1)} iterations; "
+                f"most violated: {viol[0][0]} by {viol[0][1]:.3g}"
+            )
+        )
+        return self._unpack(nlp, x, feasible, reason, status, dt, stats, viol, float(sol["f"]))
+
+    def _failed(self, status: str, reason: str) -> OWSSolution:
+        z = np.zeros((0, 0))
+        return OWSSolution(
+            False,
+            reason,
+            status,
+            0.0,
+            0,
+            np.nan,
+            np.full(2, np.nan),
+            (z, z),
+            (z, z),
+            (z, z),
+            (z, z),
+            (z, z),
+            (z, z),
+            np.zeros(0),
+            None,
+            [],
+        )
+
+    def _unpack(self, nlp, x, feasible, reason, status, dt, stats, viol, f) -> OWSSolution:
+        b = nlp.unpack(x)
+        lim, mg = self.fns.actuator_limit[:, None], self.mass * 9.81
+        T = np.array([b["T0"].item(), b["T1"].item()])
+        t = tuple(mesh_times(self.table, self.config.n_intervals, Tj) for Tj in T)
+        return OWSSolution(
+            feasible=feasible,
+            reason=reason,
+            status=status,
+            solve_time=dt,
+            iterations=int(stats.get("iter_count", -1)),
+            cost=f * U_REF**2,
+            durations=T,
+            t=t,
+            q=(b["q0"], b["q1"]),
+            v=(b["v0"], b["v1"]),
+            a=(b["a0"], b["a1"]),
+            u=(lim * b["u0"], lim * b["u1"]),
+            lam=(mg * b["lc0"], mg * b["lc1"]),
+            impulse=self.mass * b["impulse_c"].ravel(),
+            x=x,
+            violations=viol,
+        )
