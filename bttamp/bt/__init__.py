@@ -21,6 +21,13 @@ from bttamp.bt._engine import CompiledTree as CompiledTree
 from bttamp.bt._engine import LeafContext as LeafContext
 from bttamp.bt._engine import batch_in_axes as batch_in_axes
 from bttamp.bt._engine import compile as compile  # noqa: A004
+from bttamp.bt._host import HostAction as HostAction
+from bttamp.bt._host import HostCondition as HostCondition
+from bttamp.bt._host import HostLeaf as HostLeaf
+from bttamp.bt._host import HostTree as HostTree
+from bttamp.bt._host import Snapshot as Snapshot
+from bttamp.bt._host import TickError as TickError
+from bttamp.bt._model import ACTION as ACTION_KIND
 from bttamp.bt._model import NodeModel as NodeModel
 from bttamp.bt._model import Registry as Registry
 from bttamp.bt._ports import Array as Array
@@ -35,6 +42,8 @@ from bttamp.bt._ports import PortType as PortType
 from bttamp.bt._ports import Str as Str
 from bttamp.bt._reference import RefMemory as RefMemory
 from bttamp.bt._reference import reference_tick as reference_tick
+from bttamp.bt._render import render_ascii as render_ascii
+from bttamp.bt._render import render_dot as render_dot
 from bttamp.bt._status import FAILURE as FAILURE
 from bttamp.bt._status import IDLE as IDLE
 from bttamp.bt._status import RUNNING as RUNNING
@@ -65,6 +74,7 @@ from bttamp.bt._tree import SubTree as SubTree
 from bttamp.bt._tree import Timeout as Timeout
 
 __all__ = [
+    "ACTION_KIND",
     "FAILURE",
     "IDLE",
     "RUNNING",
@@ -76,6 +86,10 @@ __all__ = [
     "Cond",
     "Document",
     "Fallback",
+    "HostAction",
+    "HostCondition",
+    "HostLeaf",
+    "HostTree",
     "FlatNode",
     "Float",
     "ForceFailure",
@@ -109,13 +123,17 @@ __all__ = [
     "Sequence",
     "SequenceWithMemory",
     "Slot",
+    "Snapshot",
     "Status",
     "Str",
     "SubTree",
+    "TickError",
     "Timeout",
     "Tree",
     "batch_in_axes",
     "build",
     "compile",
     "reference_tick",
+    "render_ascii",
+    "render_dot",
 ]

@@ -283,7 +283,9 @@ class CompiledTree:
     recompiling. Build it with :func:`compile`.
     """
 
-    def __init__(self, trees, leaves, templates, num_nodes, num_events, static, unroll):
+    def __init__(
+        self, trees, leaves, templates, num_nodes, num_events, static, unroll, max_depth=None
+    ):
         self.trees = list(trees)
         self.templates = dict(templates)
         self.static = static
@@ -321,7 +323,7 @@ class CompiledTree:
         self.capacity = caps.pop() if caps else 0
         tdepth = max([0] + [T.layout_size(t)[2] for t in self.templates.values()])
         sdepth = max([0] + [n.depth for t in self.trees for n in t.nodes if n.kind == M.SLOT])
-        self.max_depth = max([s[2] for s in sizes] + [sdepth + tdepth])
+        self.max_depth = max([s[2] for s in sizes] + [sdepth + tdepth] + [max_depth or 0])
         self.tables = [self.lower(t) for t in self.trees]
         self.template_names = list(self.templates)
         self.num_args = max([1] + [len(t.args) for t in self.templates.values()])
@@ -370,7 +372,12 @@ class CompiledTree:
 
     def lower(self, tree: Tree) -> T.NodeTable:
         """The table of another tree for this engine (same size, branches and blackboard)."""
-        for k, typ in tree.schema.items():
+        depth = T.layout_size(tree)[2]
+        if depth > self.max_depth:
+            raise ValueError(
+                f"tree {tree.main!r} is {depth} deep; the engine was compiled for {self.max_depth} (max_depth=)"
+            )
+        for k in tree.schema:
             if k not in self.schema:
                 raise ValueError(
                     f"tree {tree.main!r} uses blackboard key {k!r}, unknown to this engine"
@@ -709,6 +716,7 @@ def compile(  # noqa: A001 - bt.compile, as the brief's API reads
     num_events: int | None = None,
     static: bool = False,
     unroll: int = 1,
+    max_depth: int | None = None,
 ) -> CompiledTree:
     """Lower built trees to one JAX engine.
 
@@ -721,6 +729,7 @@ def compile(  # noqa: A001 - bt.compile, as the brief's API reads
       templates: slot templates by name (trees built with ``args=...``), for ``fill_slot``.
       num_nodes, num_events: table size (default: the largest tree's); give them to make
         trees lowered later with ``CompiledTree.lower`` share the compiled tick.
+      max_depth: deepest tree the engine's stack must hold (default: the given trees').
       static: unroll the tick for this one tree (the table becomes compile-time
         constants: fastest, but no slots and one compile per tree shape).
       unroll: ``lax.scan`` unroll factor of the dynamic tick.
@@ -729,7 +738,9 @@ def compile(  # noqa: A001 - bt.compile, as the brief's API reads
       a :class:`CompiledTree`: ``state = c.init(bb)``; ``status, state, bb = c.tick(state, bb, t)``.
     """
     trees = [trees] if isinstance(trees, Tree) else list(trees)
-    return CompiledTree(trees, leaves or {}, templates or {}, num_nodes, num_events, static, unroll)
+    return CompiledTree(
+        trees, leaves or {}, templates or {}, num_nodes, num_events, static, unroll, max_depth
+    )
 
 
 def batch_in_axes(shared_table: bool) -> BTState:

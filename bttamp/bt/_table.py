@@ -140,11 +140,13 @@ class _Layout:
         self.rows: list[dict] = []
         self.events: list[tuple[int, int, int, int]] = []  # (row, code, first, final)
         self.slots: list[tuple[int, int]] = []
+        self.row_of: dict[int, int] = {}
         self.place(0, depth=1, pos=0)
 
     def place(self, i: int, depth: int, pos: int) -> int:
         node = self.tree.nodes[i]
         row = len(self.rows)
+        self.row_of[i] = row
         vals, argi = _row_params(node, self.width, self.tree.args)
         br = self.branch_of(node) if (node.model.is_leaf or node.kind == M.PRECONDITION) else 0
         self.rows.append(
@@ -198,6 +200,12 @@ class _Layout:
                 )
             )
         self.events.extend([(0, EV_NOP, -1, -1)] * (2 * cap - used_ev))
+
+
+def rows_of(tree: Tree) -> list[int]:
+    """Table row of each node of ``tree`` (rows differ from node indices after a slot)."""
+    lay = _Layout(tree, lambda n: 0, 99)
+    return [lay.row_of[i] for i in range(len(tree.nodes))]
 
 
 def layout_size(tree: Tree) -> tuple[int, int, int]:

@@ -1,0 +1,153 @@
+"""Property test: host interpreter, JAX tick and reference agree on random trees.
+
+For random trees (every control and decorator type, memory nodes included) and random
+leaf-status scripts, the three executors must give identical per-tick statuses of every
+node and identical halt sets; the host's on_halted calls must be exactly the halted
+actions. The JAX side reuses one compiled tick: every random tree is lowered to the
+same padded table size.
+"""
+
+import pytest
+
+hypothesis = pytest.importorskip("hypothesis", reason="hypothesis is not installed")
+import numpy as np  # noqa: E402
+from bt_scripted import (
+    JAX_LEAVES,
+    L_MAX,
+    REGISTRY,
+    T_MAX,
+    A,
+    C,
+    make_scan,
+    run_host,
+    run_jax,
+    run_reference,
+)  # noqa: E402
+from hypothesis import given, note, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from bttamp import bt  # noqa: E402
+from bttamp.bt import render_ascii  # noqa: E402
+
+N_ROWS, N_EVENTS, DEPTH = 40, 80, 7
+COND_IDS = range(12, L_MAX)  # conditions read these script columns (SUCCESS/FAILURE only)
+
+
+@st.composite
+def descriptions(draw, max_nodes: int = 22):
+    count = [0]
+
+    def leaf():
+        kind = draw(st.sampled_from(["A"] * 6 + ["C"] * 2 + ["Sleep"]))
+        if kind == "A":
+            return A(draw(st.integers(0, 11)))
+        if kind == "C":
+            return C(draw(st.sampled_from(COND_IDS)))
+        return bt.Leaf("Sleep", msec=draw(st.sampled_from([0, 1000, 2500])))
+
+    def node(depth):
+        count[0] += 1
+        if depth >= DEPTH - 1 or count[0] >= max_nodes:
+            return leaf()
+        what = draw(st.sampled_from(["leaf"] * 3 + ["control"] * 2 + ["decorator"] * 2))
+        if what == "leaf":
+            return leaf()
+        if what == "control":
+            kind = draw(
+                st.sampled_from(
+                    [
+                        "Sequence",
+                        "SequenceWithMemory",
+                        "ReactiveSequence",
+                        "Fallback",
+                        "ReactiveFallback",
+                        "Parallel",
+                    ]
+                )
+            )
+            kids = [node(depth + 1) for _ in range(draw(st.integers(1, 4)))]
+            if kind == "Parallel":
+                n = len(kids)
+                fail = draw(st.one_of(st.none(), st.integers(1, n)))
+                return bt.Parallel(*kids, success_count=draw(st.integers(1, n)), failure_count=fail)
+            return bt.Node(kind, tuple(kids))
+        kind = draw(
+            st.sampled_from(
+                [
+                    "Inverter",
+                    "ForceSuccess",
+                    "ForceFailure",
+                    "KeepRunningUntilFailure",
+                    "Repeat",
+                    "RetryUntilSuccessful",
+                    "Timeout",
+                    "RunOnce",
+                    "Precondition",
+                ]
+            )
+        )
+        child = node(depth + 1)
+        if kind == "Repeat":
+            return bt.Repeat(child, draw(st.sampled_from([-1, 1, 2, 3])))
+        if kind == "RetryUntilSuccessful":
+            return bt.RetryUntilSuccessful(child, draw(st.sampled_from([-1, 1, 2, 3])))
+        if kind == "Timeout":
+            return bt.Timeout(child, draw(st.sampled_from([0.5, 1.5, 2.5])))
+        if kind == "RunOnce":
+            return bt.RunOnce(child)
+        if kind == "Precondition":
+            return bt.Precondition(
+                child,
+                draw(st.sampled_from(["flag", "!flag"])),
+                draw(st.sampled_from(["FAILURE", "SUCCESS", "RUNNING"])),
+            )
+        return bt.Node(kind, (child,))
+
+    return node(0)
+
+
+@st.composite
+def scripts(draw):
+    flat = draw(st.lists(st.integers(1, 3), min_size=T_MAX * L_MAX, max_size=T_MAX * L_MAX))
+    script = np.array(flat, np.float32).reshape(T_MAX, L_MAX)
+    script[:, COND_IDS.start :] = np.where(
+        script[:, COND_IDS.start :] == 1, 2, script[:, COND_IDS.start :]
+    )
+    flags = draw(st.lists(st.booleans(), min_size=T_MAX, max_size=T_MAX))
+    return script, flags
+
+
+@pytest.fixture(scope="module")
+def engine():
+    proto = bt.build(
+        bt.Sequence(
+            A(0),
+            C(12),
+            bt.Leaf("Sleep", msec=1),
+            bt.Precondition(A(1), "flag"),
+            bt.Precondition(A(2), "!flag"),
+        ),
+        REGISTRY,
+    )
+    compiled = bt.compile(
+        proto, JAX_LEAVES, num_nodes=N_ROWS, num_events=N_EVENTS, max_depth=DEPTH + 1
+    )
+    return compiled, make_scan(compiled)
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(desc=descriptions(), script=scripts())
+def test_host_jax_reference_agree(engine, desc, script):
+    compiled, tick_scan = engine
+    script, flags = script
+    tree = bt.build(desc, REGISTRY)
+    note(render_ascii(tree))
+    ref = run_reference(tree, script, flags, T_MAX)
+    host, log = run_host(tree, script, flags, T_MAX)
+    jx = run_jax(compiled, tick_scan, compiled.lower(tree), script, flags, T_MAX, len(tree))
+    for t in range(T_MAX):
+        note(f"tick {t}: ref {ref[t]}\n        host {host[t]}\n        jax {jx[t]}")
+    assert host == ref
+    assert jx == ref
+    halted_actions = [i for (_, _, h) in ref for i in h if tree.nodes[i].type == "A"]
+    assert sorted(i for what, i in log if what == "halt") == sorted(halted_actions)
