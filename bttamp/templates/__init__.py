@@ -12,7 +12,7 @@ Recalculation (eq. 3.4), result codes instead of NaN:
   RECOVERABLE, SWITCH_NOT_REACHED, NEGATIVE_DISCRIMINANT, APEX_NOT_REACHED
 One walking step (§3.3.1, eq. 3.3):
   sagittal_switch, Switch, segment_time, segment_feasible, lateral_match, lateral_step,
-  LateralMatch, lateral_foot_placement, lateral_foot_placement_eq33
+  LateralMatch, lateral_foot_placement, lateral_foot_placement_eq33, periodic_gait, PeriodicGait
 Riemannian partitions (definition 3.3.1):
   PartitionSpec, make_partition, sagittal_partition, lateral_partition, coordinates,
   state_from_coordinates, cell_of, cell_indices, cell_centre, cell_bounds, cell_margin,
@@ -40,6 +40,11 @@ from bttamp.templates._alip import lateral_momentum_desired as lateral_momentum_
 from bttamp.templates._alip import momentum_aligned as momentum_aligned
 from bttamp.templates._alip import momentum_transfer as momentum_transfer
 from bttamp.templates._alip import sagittal_momentum_desired as sagittal_momentum_desired
+from bttamp.templates._capture import CaptureParams as CaptureParams
+from bttamp.templates._capture import capture_envelope as capture_envelope
+from bttamp.templates._capture import capture_radius as capture_radius
+from bttamp.templates._capture import lip_orbit_state as lip_orbit_state
+from bttamp.templates._capture import max_push_dv as max_push_dv
 from bttamp.templates._keyframe import LENGTH_NAMES as LENGTH_NAMES
 from bttamp.templates._keyframe import WIDTH_NAMES as WIDTH_NAMES
 from bttamp.templates._keyframe import Action as Action
@@ -99,16 +104,25 @@ from bttamp.templates._stance import LEFT as LEFT
 from bttamp.templates._stance import RIGHT as RIGHT
 from bttamp.templates._stance import stance_sign as stance_sign
 from bttamp.templates._switching import LateralMatch as LateralMatch
+from bttamp.templates._switching import PeriodicGait as PeriodicGait
 from bttamp.templates._switching import Switch as Switch
 from bttamp.templates._switching import lateral_foot_placement as lateral_foot_placement
 from bttamp.templates._switching import lateral_foot_placement_eq33 as lateral_foot_placement_eq33
 from bttamp.templates._switching import lateral_match as lateral_match
 from bttamp.templates._switching import lateral_step as lateral_step
+from bttamp.templates._switching import periodic_gait as periodic_gait
 from bttamp.templates._switching import sagittal_switch as sagittal_switch
 from bttamp.templates._switching import segment_feasible as segment_feasible
 from bttamp.templates._switching import segment_time as segment_time
 
 __all__ = [
+    "periodic_gait",
+    "max_push_dv",
+    "lip_orbit_state",
+    "capture_radius",
+    "capture_envelope",
+    "PeriodicGait",
+    "CaptureParams",
     "APEX_NOT_REACHED",
     "LATERAL",
     "LEFT",

@@ -97,7 +97,8 @@ def _arc(s0, s1, c2):
     w = jnp.asarray(_GL_W, dtype=x.dtype)
     half = 0.5 * (s1 - s0)
     s = 0.5 * (s1 + s0)[..., None] + half[..., None] * x
-    f = jnp.abs(s) / jnp.power(s**4 + 4.0 * c2[..., None], 0.25)
+    den = jnp.power(s**4 + 4.0 * c2[..., None], 0.25)
+    f = jnp.where(den > 0.0, jnp.abs(s) / jnp.where(den > 0.0, den, 1.0), 1.0)
     return half * jnp.sum(w * f, axis=-1)
 
 

@@ -47,7 +47,7 @@ def apex_speed_eq34(v, sigma, omega, root):
     Returns: (speed >= 0 in m/s, code) with code RECOVERABLE, NEGATIVE_DISCRIMINANT or
       APEX_NOT_REACHED; speed is 0 when the code is not RECOVERABLE.
     """
-    disc = v**4 - 4.0 * omega**2 * sigma  # eq. 3.4 discriminant
+    disc = jnp.asarray(v**4 - 4.0 * omega**2 * sigma)  # eq. 3.4 discriminant
     ok_disc = disc >= 0.0
     u = 0.5 * (v**2 + root * jnp.sqrt(jnp.where(ok_disc, disc, 0.0)))  # eq. 3.4
     ok_u = u > 0.0

@@ -35,6 +35,7 @@ def segment_time(delta_a, delta_b, energy, omega):
     cross a turning point (see segment_feasible); turning points at the ends are fine.
     """
     dt = jnp.result_type(delta_a, delta_b, energy, float)
+    delta_a, delta_b, energy = (jnp.asarray(x, dt) for x in (delta_a, delta_b, energy))
     x = 0.5 * (jnp.asarray(_GL_X, dtype=dt) + 1.0)  # nodes on [0, 1]
     w = 0.5 * jnp.asarray(_GL_W, dtype=dt)
     span = (delta_b - delta_a)[..., None]
@@ -149,3 +150,23 @@ def lateral_step(delta0, v0, t1, t2, foot, omega):
     y_s, v_s = pipm_flow(delta0, v0, omega, t1)
     d1, v1 = pipm_flow(y_s - foot, v_s, omega, t2)
     return LateralMatch(y_s, v_s, jnp.broadcast_to(foot, y_s.shape), d1, v1)
+
+
+class PeriodicGait(NamedTuple):
+    """Period-one PIPM walking with sagittal apex over the foot and lateral apex at v = 0."""
+
+    step_time: jnp.ndarray  # () t1 + t2, s
+    lateral_offset: jnp.ndarray  # () lateral apex distance from the stance foot, m
+    lateral_switch_speed: jnp.ndarray  # () |lateral velocity| at the switch, m/s
+
+
+def periodic_gait(omega, v_apex, step_length, step_width):
+    """Steady gait with apex speed v_apex, step length l and foot-to-foot width W (eq. 3.2).
+
+    The switch is at l/2 by symmetry: delta(t) = (v_apex/omega) sinh(omega t) gives
+    T = 2 asinh(omega l / (2 v_apex)) / omega; the lateral CoM is at W/2 at each switch, so the
+    lateral apex offset is (W/2) / cosh(omega T / 2).
+    """
+    t_half = jnp.arcsinh(omega * step_length / (2.0 * v_apex)) / omega
+    offset = 0.5 * step_width / jnp.cosh(omega * t_half)
+    return PeriodicGait(2.0 * t_half, offset, offset * omega * jnp.sinh(omega * t_half))

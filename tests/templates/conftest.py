@@ -1,0 +1,19 @@
+"""Template tests run in float64 (jax.enable_x64 scoped to each test, not global)."""
+
+import jax
+import numpy as np
+import pytest
+
+
+@pytest.fixture(autouse=True)
+def _x64():
+    with jax.enable_x64(True):
+        yield
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20170601)
+
+
+OMEGA = float(np.sqrt(9.81 / 0.9))  # Cassie-like apex height 0.9 m
