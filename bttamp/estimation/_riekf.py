@@ -202,7 +202,7 @@ def riekf_augment(state: RiekfState, inp: RiekfInputs, new) -> RiekfState:
         d = C[1] + R @ inp.foot_pos[j]
         P = jnp.where(new[j], P_aug, P)
         C = C.at[2 + j].set(jnp.where(new[j], d, C[2 + j]))
-    return state._replace(C=C, P=P, active=state.active | new)
+    return state._replace(C=C, P=0.5 * (P + P.T), active=state.active | new)
 
 
 def riekf_marginalize(state: RiekfState, lifted) -> RiekfState:
