@@ -29,9 +29,9 @@ def test_logical_store_types_and_effects(cell):
         store.add_fact("held", ("ur10e",))
     # PDDL effect order: deletes first, then adds, so a fact deleted and added stays true
     store.apply(
-        add=[("free", ("module",))], delete=[("free", ("module",)), ("hand_free", ("ur10e",))]
+        add=[("free", ("module_a",))], delete=[("free", ("module_a",)), ("hand_free", ("ur10e",))]
     )
-    assert store.holds("free", ("module",)) and not store.holds("hand_free", ("ur10e",))
+    assert store.holds("free", ("module_a",)) and not store.holds("hand_free", ("ur10e",))
     store.remove_instance("conn0")
     assert not any("conn0" in args for _, args in store.facts())
 

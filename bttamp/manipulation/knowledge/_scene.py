@@ -45,7 +45,7 @@ def assembly_scene_xml(n_connectors: int = 3, n_fasteners: int = 4) -> str:
     nuts = [f"nut{i}" for i in range(n_fasteners)]
     inst += [f'<fastener name="{n}"><thread>M6</thread><torque>4</torque></fastener>' for n in nuts]
     refs = "".join(f"<fastener>{n}</fastener>" for n in nuts)
-    inst.append(f'<module name="module">{_pose(0.5, 0.3, 0.05)}{refs}</module>')
+    inst.append(f'<module name="module_a">{_pose(0.5, 0.3, 0.05)}{refs}</module>')
     facts = [
         ("uninitialized", "ur10e"),
         ("hand_free", "ur10e"),
@@ -55,12 +55,12 @@ def assembly_scene_xml(n_connectors: int = 3, n_fasteners: int = 4) -> str:
         ("gripper_type", "nut_driver drive"),
         ("tool_empty", "gripper_2f85"),
         ("tool_empty", "nut_driver"),
-        ("at", "module old_site"),
-        ("fastened", "module old_site"),
+        ("located", "module_a old_site"),
+        ("fastened", "module_a old_site"),
         ("location_free", "new_site"),
         ("install_site", "new_site"),
     ]
-    goal = [("fastened", "module new_site"), ("tool_in_rack", "nut_driver rack")]
+    goal = [("fastened", "module_a new_site"), ("tool_in_rack", "nut_driver rack")]
     for i in range(n_connectors):
         ctype, lock = _CONNECTORS[i % len(_CONNECTORS)]
         c, s, p = f"conn{i}", f"storage_port{i}", f"module_port{i}"
@@ -74,7 +74,7 @@ def assembly_scene_xml(n_connectors: int = 3, n_fasteners: int = 4) -> str:
         )
         inst.append(f'<port name="{s}"><accepts>{ctype}</accepts></port>')
         inst.append(f'<port name="{p}"><accepts>{ctype}</accepts></port>')
-        facts += [("plugged", f"{c} {s}"), ("port_free", p), ("port_of", f"{p} module")]
+        facts += [("plugged", f"{c} {s}"), ("port_free", p), ("port_of", f"{p} module_a")]
         facts.append(("mates", f"{c} {p}"))
         goal.append(("plugged", f"{c} {p}"))
     fact_xml = "".join(f'<fact predicate="{n}" args="{a}"/>' for n, a in facts)

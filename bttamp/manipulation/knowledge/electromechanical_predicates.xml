@@ -15,7 +15,7 @@
     <predicate name="tool_empty"><parameter name="t" type="tool"/></predicate>
     <predicate name="holding">
       <parameter name="t" type="tool"/><parameter name="o" type="solid_object"/></predicate>
-    <predicate name="at">
+    <predicate name="located">
       <parameter name="o" type="solid_object"/><parameter name="l" type="location"/></predicate>
     <predicate name="location_free"><parameter name="l" type="location"/></predicate>
     <predicate name="fastened">
