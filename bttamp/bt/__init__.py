@@ -72,6 +72,12 @@ from bttamp.bt._tree import SequenceWithMemory as SequenceWithMemory
 from bttamp.bt._tree import Slot as Slot
 from bttamp.bt._tree import SubTree as SubTree
 from bttamp.bt._tree import Timeout as Timeout
+from bttamp.bt._xml import ModelDecl as ModelDecl
+from bttamp.bt._xml import parse_xml as parse_xml
+from bttamp.bt._xml import read_xml as read_xml
+from bttamp.bt._xml import registry_from_models as registry_from_models
+from bttamp.bt._xml import to_xml as to_xml
+from bttamp.bt._xml import write_xml as write_xml
 
 __all__ = [
     "ACTION_KIND",
@@ -104,6 +110,7 @@ __all__ = [
     "LeafContext",
     "Lit",
     "Loc",
+    "ModelDecl",
     "Node",
     "NodeModel",
     "NodeTable",
@@ -133,7 +140,12 @@ __all__ = [
     "batch_in_axes",
     "build",
     "compile",
+    "parse_xml",
+    "read_xml",
+    "registry_from_models",
     "reference_tick",
     "render_ascii",
     "render_dot",
+    "to_xml",
+    "write_xml",
 ]

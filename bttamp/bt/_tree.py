@@ -91,6 +91,11 @@ def _node(type_: str, children, name, ports: Mapping[str, Any]) -> Node:
     return Node(type_, tuple(children), clean, name)
 
 
+def _msec(seconds: float) -> str:
+    ms = 1000.0 * float(seconds)
+    return str(int(ms)) if ms == int(ms) else repr(ms)  # BT.CPP reads msec as an unsigned int
+
+
 def Leaf(type: str, name: str | None = None, **ports: Any) -> Node:  # noqa: N802,A002
     """An Action or Condition node of a registered type; ``ports`` are literals or ``"{key}"``."""
     return _node(type, (), name, ports)
@@ -172,7 +177,7 @@ def RetryUntilSuccessful(child: Node, num_attempts: int, name: str | None = None
 
 def Timeout(child: Node, seconds: float, name: str | None = None) -> Node:  # noqa: N802
     """FAILURE (halting the child) once it has run ``seconds`` of simulated time."""
-    return _node("Timeout", (child,), name, {"msec": repr(1000.0 * float(seconds))})
+    return _node("Timeout", (child,), name, {"msec": _msec(seconds)})
 
 
 RepeatSeconds = Timeout  # the thesis's name (§2.1.2) for the same decorator

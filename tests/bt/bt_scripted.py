@@ -113,7 +113,7 @@ def make_scan(compiled: bt.CompiledTree):
             step, flag, time = x
             bb = {**bb, "step": step, "flag": flag}
             root, state, bb = compiled.tick(state, bb, time)
-            return (state, bb), (root, state.status, state.halted)
+            return (state, bb), (root, state.status, state.halted, state.errors)
 
         steps = jnp.arange(times.shape[0], dtype=jnp.int32)
         _, out = jax.lax.scan(body, (state, bb), (steps, flags, times))

@@ -1,3 +1,4 @@
+# ruff: noqa: E402
 """Property test: host interpreter, JAX tick and reference agree on random trees.
 
 For random trees (every control and decorator type, memory nodes included) and random
@@ -12,13 +13,11 @@ import pytest
 hypothesis = pytest.importorskip("hypothesis", reason="hypothesis is not installed")
 import numpy as np  # noqa: E402
 from bt_scripted import (
-    JAX_LEAVES,
     L_MAX,
     REGISTRY,
     T_MAX,
     A,
     C,
-    make_scan,
     run_host,
     run_jax,
     run_reference,
@@ -29,7 +28,7 @@ from hypothesis import strategies as st  # noqa: E402
 from bttamp import bt  # noqa: E402
 from bttamp.bt import render_ascii  # noqa: E402
 
-N_ROWS, N_EVENTS, DEPTH = 40, 80, 7
+DEPTH = 7
 COND_IDS = range(12, L_MAX)  # conditions read these script columns (SUCCESS/FAILURE only)
 
 
@@ -115,24 +114,6 @@ def scripts(draw):
     )
     flags = draw(st.lists(st.booleans(), min_size=T_MAX, max_size=T_MAX))
     return script, flags
-
-
-@pytest.fixture(scope="module")
-def engine():
-    proto = bt.build(
-        bt.Sequence(
-            A(0),
-            C(12),
-            bt.Leaf("Sleep", msec=1),
-            bt.Precondition(A(1), "flag"),
-            bt.Precondition(A(2), "!flag"),
-        ),
-        REGISTRY,
-    )
-    compiled = bt.compile(
-        proto, JAX_LEAVES, num_nodes=N_ROWS, num_events=N_EVENTS, max_depth=DEPTH + 1
-    )
-    return compiled, make_scan(compiled)
 
 
 @settings(max_examples=150, deadline=None, derandomize=True)
