@@ -43,6 +43,7 @@ __all__ = [
     "Health",
     "Measurements",
     "SensorNoise",
+    "advance_gait",
     "pelvis_yaw",
 ]
 
@@ -116,6 +117,43 @@ class CassieSim:
     gyro_bias: jax.Array  # (3,) rad/s
     accel_bias: jax.Array  # (3,) m/s^2
     rng: jax.Array  # PRNG key for sensor noise
+
+
+def advance_gait(
+    gait: GaitState,
+    contact: jax.Array,
+    spring_contact: jax.Array,
+    time: jax.Array,
+    rel_x,
+    config: CassieEnvConfig,
+) -> GaitState:
+    """One bookkeeping update from this step's contacts.
+
+    The stance switches to the swing foot when it touches down (contact begins) at least
+    ``min_step_time`` after the last switch; the phase is time since the switch over
+    ``step_duration``; apex is the CoM crossing over the stance foot (``rel_x`` from - to +).
+
+    Args:
+      rel_x: ``stance -> CoM minus that foot along the heading``, m.
+    """
+    swing = 1 - gait.stance
+    touchdown = (
+        contact[swing] & ~gait.contact[swing] & (time - gait.step_start >= config.min_step_time)
+    )
+    stance = jnp.where(touchdown, swing, gait.stance).astype(jnp.int32)
+    step_start = jnp.where(touchdown, time, gait.step_start)
+    x = rel_x(stance)
+    phase = jnp.clip((time - step_start) / config.step_duration, 0.0, 1.0 - 1e-6)
+    return GaitState(
+        stance=stance,
+        phase=phase.astype(jnp.float32),
+        step_count=gait.step_count + touchdown.astype(jnp.int32),
+        step_start=step_start,
+        contact=contact,
+        spring_contact=spring_contact,
+        apex=~touchdown & (gait.rel_x < 0) & (x >= 0),
+        rel_x=x,
+    )
 
 
 def pelvis_yaw(quat: jax.Array) -> jax.Array:
@@ -231,29 +269,9 @@ class CassieEnv(Env):
         )
 
     def _update_gait(self, sim: CassieSim, gait: GaitState) -> GaitState:
-        """Stance switches when the swing foot touches down after ``min_step_time``."""
         contact, spring = self._contacts(sim.data)
-        swing = 1 - gait.stance
-        touchdown = (
-            contact[swing]
-            & ~gait.contact[swing]
-            & (sim.time - gait.step_start >= self.config.min_step_time)
-        )
-        stance = jnp.where(touchdown, swing, gait.stance)
-        step_start = jnp.where(touchdown, sim.time, gait.step_start)
-        rel_x = self._rel_x(sim.data, stance)
-        apex = ~touchdown & (gait.rel_x < 0) & (rel_x >= 0)
-        phase = jnp.clip((sim.time - step_start) / self.config.step_duration, 0.0, 1.0 - 1e-6)
-        return GaitState(
-            stance=stance.astype(jnp.int32),
-            phase=phase.astype(jnp.float32),
-            step_count=gait.step_count + touchdown.astype(jnp.int32),
-            step_start=step_start,
-            contact=contact,
-            spring_contact=spring,
-            apex=apex,
-            rel_x=rel_x,
-        )
+        rel_x = lambda stance: self._rel_x(sim.data, stance)
+        return advance_gait(gait, contact, spring, sim.time, rel_x, self.config)
 
     def _health(self, sim: CassieSim) -> Health:
         cfg, data = self.config, sim.data

@@ -9,7 +9,9 @@ a gait phase φ within step ``trigger_step``, or a time. Two models:
 * ``"impulse"``: a force F = M Δv / T on the pelvis for T seconds through
   ``xfrc_applied``, like a push rig; ground contact makes the measured Δv differ.
 
-Either way the measured CoM Δv (after minus before) is kept in :class:`PushState`.
+Either way the measured CoM Δv (after minus before) is kept in :class:`PushState`. As in
+MuJoCo, the kinematics in ``mjx.Data`` after a step are those of the step's start, so the
+impulse's Δv is read one control step after the force ends.
 """
 
 from __future__ import annotations
@@ -112,7 +114,9 @@ class PushWrapper(Wrapper):
         data = data.replace(qvel=data.qvel.at[0:3].add(jnp.where(jump, dv, 0.0)))
         started = ps.started | start
         start_time = jnp.where(start, sim.time, ps.start_time)
-        active = started & (push.kind == IMPULSE) & (sim.time < start_time + push.duration)
+        # Half a control step of slack: float32 time must not add or drop a force step.
+        half = 0.5 * cassie.dt
+        active = started & (push.kind == IMPULSE) & (sim.time - start_time < push.duration - half)
         force = cassie.index.total_mass * dv / push.duration
         xfrc = data.xfrc_applied.at[cassie.index.pelvis, 0:3].set(jnp.where(active, force, 0.0))
         data = data.replace(xfrc_applied=xfrc)
@@ -124,7 +128,7 @@ class PushWrapper(Wrapper):
         _, vcom_new = cassie.com(state.pipeline_state)
         impulse_done = (
             started & (push.kind == IMPULSE) & ~ps.measured
-            & (state.pipeline_state.time >= start_time + push.duration - 1e-7)
+            & (state.pipeline_state.time - start_time >= push.duration + half)
         )  # fmt: skip
         vel_after = jnp.where(impulse_done, vcom_new, if_jump)
         measured = ps.measured | jump | impulse_done
