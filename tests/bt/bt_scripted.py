@@ -93,9 +93,8 @@ def run_jax(
     """[(root, statuses, halted)] per tick by the JAX engine (``tick_scan`` from ``make_scan``)."""
     bb = compiled.init_blackboard({"script": script, "step": 0, "flag": False})
     state = compiled.init(bb, table=table)
-    roots, statuses, halted = tick_scan(
-        state, bb, jnp.asarray(flags[:ticks], bool), jnp.arange(ticks) * dt
-    )
+    flags = jnp.asarray((list(flags) + [False] * T_MAX)[:T_MAX], bool)
+    roots, statuses, halted, _ = tick_scan(state, bb, flags, jnp.arange(T_MAX) * dt)  # one compile
     roots, statuses, halted = np.asarray(roots), np.asarray(statuses), np.asarray(halted)
     return [
         (int(roots[t]), statuses[t, :n].tolist(), np.nonzero(halted[t, :n])[0].tolist())
