@@ -193,12 +193,15 @@ def transition_table(sag: PartitionSpec, lat: PartitionSpec, config: TransitionC
     follow keyframe_index / action_index. Perturbed transitions: use the row of
     apply_perturbation(k, p).
     """
+    return _table(sag, lat, jnp.asarray(config.step_lengths), jnp.asarray(config.step_widths))
+
+
+@jax.jit
+def _table(sag, lat, lengths, widths):
     n_s, n_l = sag.n_cells, lat.n_cells
-    n_len, n_wid = len(config.step_lengths), len(config.step_widths)
+    n_len, n_wid = lengths.shape[0], widths.shape[0]
     ks = keyframe_from_index(jnp.arange(n_s * n_l * 2), n_s, n_l)
     acts = action_from_index(jnp.arange(n_s * n_l * n_len * n_wid), n_s, n_l, n_len, n_wid)
-    lengths = jnp.asarray(config.step_lengths)
-    widths = jnp.asarray(config.step_widths)
 
     def one(k, a):
         return transition(sag, lat, lengths, widths, k, a)
