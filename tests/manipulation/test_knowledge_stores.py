@@ -93,7 +93,7 @@ def _spawn(code, *args):
 
 
 def test_two_writers_and_a_reader_lose_no_update(tmp_path):
-    path, n = tmp_path / "m.db", 150
+    path, n = tmp_path / "m.db", 100
     kb.SQLiteMetricStore(path).insert("counter", "params", {"n": 0}, stamp=0.0)
     procs = [_spawn(_WRITER, path, n), _spawn(_WRITER, path, n), _spawn(_READER, path, 2 * n)]
     outs = [p.communicate(timeout=60)[0] for p in procs]

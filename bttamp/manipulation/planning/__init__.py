@@ -8,6 +8,16 @@
   with condition checks, effects applied to the knowledge base, and replanning on failure.
 """
 
+from bttamp.manipulation.planning._executor import (
+    TREES_PATH,
+    Counters,
+    Executed,
+    ExecutionResult,
+    Executor,
+    ExecutorConfig,
+    FailureRecord,
+)
+from bttamp.manipulation.planning._graph import ActionGraph, Arc, build_graph
 from bttamp.manipulation.planning._ground import (
     ActionSchema,
     Literal,
@@ -34,8 +44,21 @@ from bttamp.manipulation.planning._planner import (
     solve,
     validate,
 )
+from bttamp.manipulation.planning._skills import SKILLS, skill_registry
 
 __all__ = [
+    "SKILLS",
+    "TREES_PATH",
+    "ActionGraph",
+    "Arc",
+    "Counters",
+    "Executed",
+    "ExecutionResult",
+    "Executor",
+    "ExecutorConfig",
+    "FailureRecord",
+    "build_graph",
+    "skill_registry",
     "DEFAULT_ENGINE",
     "DOMAIN_PATH",
     "ActionSchema",

@@ -33,8 +33,8 @@ def lpg_binary() -> pathlib.Path:
     return path
 
 
-def run_lpg(problem: upm.Problem, timeout: float) -> tuple[str | None, str, float]:
-    """Runs LPG-td on `problem`.
+def run_lpg(problem: upm.Problem, timeout: float, seed: int = 1) -> tuple[str | None, str, float]:
+    """Runs LPG-td on `problem` (a local-search planner: `seed` fixes its random choices).
 
     Returns:
       (plan text or None if LPG found none, LPG's output, s of wall time).
@@ -44,7 +44,19 @@ def run_lpg(problem: upm.Problem, timeout: float) -> tuple[str | None, str, floa
         d, p, out = (pathlib.Path(tmp) / n for n in ("domain.pddl", "problem.pddl", "plan"))
         d.write_text(writer.get_domain())
         p.write_text(writer.get_problem())
-        cmd = [str(lpg_binary()), "-o", str(d), "-f", str(p), "-n", "1", "-out", str(out)]
+        cmd = [
+            str(lpg_binary()),
+            "-o",
+            str(d),
+            "-f",
+            str(p),
+            "-n",
+            "1",
+            "-seed",
+            str(seed),
+            "-out",
+            str(out),
+        ]
         t0 = time.perf_counter()
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=tmp)
