@@ -12,10 +12,12 @@ class Script:
     """Scripted skill outcomes: each skill runs `ticks[type]` ticks (default 2), then fails if
     `failures[(type, first port value)]` still has failures left, else succeeds."""
 
-    def __init__(self, ticks=None, failures=None):
+    def __init__(self, ticks=None, failures=None, metric=None):
         self.ticks = dict(ticks or {})
         self.failures = dict(failures or {})
+        self.metric = metric  # skills read poses of named instances from it, if given
         self.log = []  # (time, event, skill type, first port value)
+        self.seen = []  # (skill type, name, metric record) read at on_start
 
 
 class Scripted(bt.HostAction):
@@ -26,6 +28,9 @@ class Scripted(bt.HostAction):
     def on_start(self):
         s = self.blackboard["kb"]
         s.log.append((self.time, "start", *self._key()))
+        name = self._key()[1]
+        if s.metric is not None and name in s.metric.names():
+            s.seen.append((self.node.type, name, s.metric.query(name)))
         self.left = s.ticks.get(self.node.type, 2)
         return self.on_running()
 
@@ -190,6 +195,37 @@ def test_at_start_condition_and_unsolvable_replan(domain):
         in result.failures[0].reason
     )
     assert result.message.startswith("replanning failed") and "unreachable" in result.message
+
+
+def test_moved_tool_rack_pose_flows_into_the_running_plan(domain, tmp_path):
+    """A fiducial update of the rack during Init reaches the attach tree's CartesianMove."""
+    cell, store = _world()
+    metric = kb.SQLiteMetricStore(tmp_path / "metric.db")
+    metric.insert("rack", "pose", kb.pose_value((0.6, -0.4, 0.0), (1, 0, 0, 0)), stamp=0.0)
+    camera = ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 0.0))  # looking down
+    tag = ((0.62, 0.38, 1.0), (0.0, 1.0, 0.0, 0.0))
+
+    def perception(time, store):
+        if time >= 1.0 and len(metric.history("rack")) == 1:
+            kb.push_fiducial_pose(metric, "rack", camera, tag, stamp=time)
+
+    script = Script(metric=metric)
+    ex = pl.Executor(
+        domain,
+        store,
+        HEAD_GOAL,
+        SKILLS,
+        context=script,
+        on_tick=perception,
+        config=pl.ExecutorConfig(dt=0.5),
+    )
+    assert ex.run(_plan(*HEAD)).success
+    (seen,) = [
+        rec for skill, name, rec in script.seen if (skill, name) == ("CartesianMove", "rack")
+    ]
+    assert seen.version == 2 and seen.stamp == 1.0
+    # camera rotated pi about x: the tag at (0.62, 0.38, 1.0) in the camera is (0.62, -0.38, 0)
+    assert seen.value["position"] == pytest.approx([0.62, -0.38, 0.0], abs=1e-12)
 
 
 def test_missing_tree_is_named(domain, tmp_path):
