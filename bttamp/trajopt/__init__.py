@@ -1,5 +1,9 @@
 """bttamp.trajopt: whole-body trajectory optimisation for Cassie (thesis §3.3.6, eq. 3.5-3.7)."""
 
+from bttamp.trajopt._cassie_functions import DEFAULT_COLLISION_PAIRS as DEFAULT_COLLISION_PAIRS
+from bttamp.trajopt._cassie_functions import CassieFunctions as CassieFunctions
+from bttamp.trajopt._cassie_functions import CollisionPair as CollisionPair
+from bttamp.trajopt._cassie_functions import cassie_functions as cassie_functions
 from bttamp.trajopt._cassie_model import CassieTOModel as CassieTOModel
 from bttamp.trajopt._cassie_model import LoopConstraint as LoopConstraint
 from bttamp.trajopt._cassie_model import cassie_to_model as cassie_to_model
@@ -24,14 +28,32 @@ from bttamp.trajopt._dynamics import point_position as point_position
 from bttamp.trajopt._dynamics import point_velocity_acceleration as point_velocity_acceleration
 from bttamp.trajopt._dynamics import quat_to_mat as quat_to_mat
 from bttamp.trajopt._dynamics import rnea as rnea
+from bttamp.trajopt._ows import TABLES as TABLES
+from bttamp.trajopt._ows import Keyframe as Keyframe
+from bttamp.trajopt._ows import OWSConfig as OWSConfig
+from bttamp.trajopt._ows import OWSProblem as OWSProblem
+from bttamp.trajopt._ows import OWSSolution as OWSSolution
+from bttamp.trajopt._ows import Transition as Transition
 from bttamp.trajopt._tree import JOINT_BALL as JOINT_BALL
 from bttamp.trajopt._tree import JOINT_FREE as JOINT_FREE
 from bttamp.trajopt._tree import JOINT_HINGE as JOINT_HINGE
 from bttamp.trajopt._tree import JOINT_SLIDE as JOINT_SLIDE
 from bttamp.trajopt._tree import KinematicTree as KinematicTree
 from bttamp.trajopt._tree import tree_from_mujoco as tree_from_mujoco
+from bttamp.trajopt._verify import verify_solution as verify_solution
 
 __all__ = [
+    "OWSConfig",
+    "Keyframe",
+    "Transition",
+    "OWSSolution",
+    "OWSProblem",
+    "TABLES",
+    "verify_solution",
+    "CassieFunctions",
+    "CollisionPair",
+    "DEFAULT_COLLISION_PAIRS",
+    "cassie_functions",
     "CollocationTable",
     "HERMITE_SIMPSON",
     "TRAPEZOIDAL",

@@ -31,7 +31,7 @@ from bttamp.sim.assets import load_spec
 from bttamp.trajopt._tree import KinematicTree, tree_from_mujoco
 
 __all__ = ["CassieTOModel", "LoopConstraint", "cassie_to_spec", "cassie_to_model", "LEGS"]
-__all__ += ["FOOT_TOE", "FOOT_HEEL", "FOOT_RADIUS", "home_configuration"]
+__all__ += ["FOOT_TOE", "FOOT_HEEL", "FOOT_RADIUS", "FOOT_HALF", "home_configuration"]
 
 LEGS = ("left", "right")
 ROD_LENGTH = 0.5012  # m, achilles rod: connect anchor (0.5012, 0, 0) in the rod frame
@@ -39,6 +39,7 @@ ROD_LENGTH = 0.5012  # m, achilles rod: connect anchor (0.5012, 0, 0) in the rod
 FOOT_TOE = (-0.052821, 0.092622, 0.0)  # front end (x = +0.08 m in the world at "home")
 FOOT_HEEL = (0.069746, -0.010224, 0.0)
 FOOT_RADIUS = 0.02  # m; a flat foot touches the ground with these points at z = radius
+FOOT_HALF = 0.5 * float(np.linalg.norm(np.subtract(FOOT_TOE, FOOT_HEEL)))  # m, 0.080
 BASE_JOINTS = ("base-x", "base-y", "base-z", "base-yaw", "base-pitch", "base-roll")
 
 

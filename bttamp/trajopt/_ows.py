@@ -41,9 +41,8 @@ from bttamp.trajopt._cassie_functions import (
     cassie_functions,
 )
 from bttamp.trajopt._cassie_model import (
-    FOOT_HEEL,
+    FOOT_HALF,
     FOOT_RADIUS,
-    FOOT_TOE,
     LEGS,
     CassieTOModel,
     cassie_to_model,
@@ -62,7 +61,6 @@ from bttamp.trajopt._nlp import NLPBuilder
 __all__ = ["OWSConfig", "Keyframe", "Transition", "OWSSolution", "OWSProblem", "TABLES"]
 
 TABLES = {t.name: t for t in (HERMITE_SIMPSON, TRAPEZOIDAL)}
-FOOT_HALF = 0.5 * float(np.linalg.norm(np.subtract(FOOT_TOE, FOOT_HEEL)))  # m, 0.080
 U_REF = 100.0  # N m, cost scale: the cost is sum |u|^2 / U_REF^2 (same minimiser)
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -89,6 +87,7 @@ class OWSConfig:
     max_iter: int = 1000
     print_level: int = 0  # IPOPT verbosity (0: quiet)
     linear_solver: str = "mumps"
+    knot_position_constraints: bool = True  # stance foot and rods also at every knot
     expand: bool = True  # expand the NLP to SX (faster evaluations, slower build)
 
     def __post_init__(self):
@@ -132,6 +131,7 @@ class OWSSolution(NamedTuple):
     a: tuple[np.ndarray, np.ndarray]  # (nv, P)
     u: tuple[np.ndarray, np.ndarray]  # (nu, P) N m joint torques
     lam: tuple[np.ndarray, np.ndarray]  # (N_CONTACT, P) N stance contact forces
+    lam_loop: tuple[np.ndarray, np.ndarray]  # (N_LOOP, P) achilles-rod multipliers, N/m
     impulse: np.ndarray  # (N_CONTACT,) N s, landing impulse of the new stance foot
     x: np.ndarray | None  # the raw NLP solution vector (warm starts)
     violations: list  # [(constraint group, largest violation)], largest first
@@ -157,7 +157,7 @@ class OWSProblem:
     def _bounds(self):
         tree, c = self.model.tree, self.config
         lo, hi = np.full(tree.nq, -np.inf), np.full(tree.nq, np.inf)
-        for j, name in enumerate(tree.joint_names):
+        for j in range(len(tree.joint_names)):
             if tree.jnt_limited[j]:
                 lo[tree.jnt_qposadr[j]], hi[tree.jnt_qposadr[j]] = tree.jnt_range[j]
         lo[2], hi[2] = 0.5, 1.3  # pelvis height, m
@@ -173,7 +173,7 @@ class OWSProblem:
             rows += [mu * lam[n, :] - lam[t, :], mu * lam[n, :] + lam[t, :]]
         nlp.constrain(name, ca.vertcat(*rows), 0.0, np.inf)
 
-    def _domain(self, nlp: NLPBuilder, j: int, stance: str):
+    def _domain(self, nlp: NLPBuilder, j: int, stance: str, centre):
         """Variables and path constraints of one single-stance domain."""
         fns, c, tab = self.fns, self.config, self.table
         P, N = mesh_size(tab, c.n_intervals), c.n_intervals
@@ -192,6 +192,11 @@ class OWSProblem:
         h = T / N
         X, F = ca.vertcat(Q, V).T, ca.vertcat(V, A).T
         nlp.constrain(f"collocation{j}", collocation_defects(tab, X, F, h))
+        if c.knot_position_constraints:  # position-level holonomic rows at knots 1..N too
+            Qk = Q[:, len(tab.tau) - 1 :: len(tab.tau) - 1]
+            target = ca.repmat(self._foot_target(centre), 1, N)
+            nlp.constrain(f"stance_pos_knots{j}", fns.contact_pos[stance].map(N)(Qk) - target)
+            nlp.constrain(f"loop_pos_knots{j}", fns.loop_pos.map(N)(Qk))
         self._friction(nlp, f"friction{j}", LC)
         feet = fns.feet.map(P)(Q)  # (3, 4 P): toe, heel of left, then right
         sw = 2 * LEGS.index(_other(stance))
@@ -220,7 +225,7 @@ class OWSProblem:
         p = ca.MX.sym("p", 10)  # start pos, start vel, end pos, end vel, step (2 each)
         c_s, c_w = ca.DM.zeros(2), p[8:10]
         nlp = NLPBuilder()
-        d1, d2 = self._domain(nlp, 0, stance), self._domain(nlp, 1, swing)
+        d1, d2 = self._domain(nlp, 0, stance, c_s), self._domain(nlp, 1, swing, c_w)
         q10, v10 = d1["Q"][:, 0], d1["V"][:, 0]
         nlp.constrain("stance_pos0", fns.contact_pos[stance](q10) - self._foot_target(c_s))
         nlp.constrain("stance_vel0", fns.contact_vel[stance](q10, v10))
@@ -394,25 +399,12 @@ class OWSProblem:
         return self._unpack(nlp, x, feasible, reason, status, dt, stats, viol, float(sol["f"]))
 
     def _failed(self, status: str, reason: str) -> OWSSolution:
-        z = np.zeros((0, 0))
+        z = (np.zeros((0, 0)), np.zeros((0, 0)))
         return OWSSolution(
-            False,
-            reason,
-            status,
-            0.0,
-            0,
-            np.nan,
-            np.full(2, np.nan),
-            (z, z),
-            (z, z),
-            (z, z),
-            (z, z),
-            (z, z),
-            (z, z),
-            np.zeros(0),
-            None,
-            [],
-        )
+            feasible=False, reason=reason, status=status, solve_time=0.0, iterations=0,
+            cost=np.nan, durations=np.full(2, np.nan), t=z, q=z, v=z, a=z, u=z, lam=z,
+            lam_loop=z, impulse=np.zeros(0), x=None, violations=[],
+        )  # fmt: skip
 
     def _unpack(self, nlp, x, feasible, reason, status, dt, stats, viol, f) -> OWSSolution:
         b = nlp.unpack(x)
@@ -433,6 +425,7 @@ class OWSProblem:
             a=(b["a0"], b["a1"]),
             u=(lim * b["u0"], lim * b["u1"]),
             lam=(mg * b["lc0"], mg * b["lc1"]),
+            lam_loop=(100.0 * b["ll0"], 100.0 * b["ll1"]),
             impulse=self.mass * b["impulse_c"].ravel(),
             x=x,
             violations=viol,

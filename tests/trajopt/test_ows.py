@@ -1,0 +1,97 @@
+"""OWS NLP (eq. 3.5): a cold-start solve on a coarse mesh, checked independently with MuJoCo.
+
+One module-scoped solve (3 Hermite-Simpson intervals per domain, IPOPT quiet) serves the
+checks; the checks recompute everything with C MuJoCo (bttamp.trajopt.verify_solution), not
+with the casadi functions the NLP was built from.
+"""
+
+import numpy as np
+import pytest
+
+from bttamp.trajopt import Keyframe, OWSConfig, OWSProblem, Transition, verify_solution
+
+NOMINAL = Transition(
+    start=Keyframe(com_pos=(0.0, -0.05), com_vel=(0.5, 0.0)),
+    end=Keyframe(com_pos=(0.0, 0.05), com_vel=(0.5, 0.0)),
+    step=(0.3, -0.27),
+    stance="left",
+)
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return OWSProblem(OWSConfig(n_intervals=3, expand=False, print_level=0))
+
+
+@pytest.fixture(scope="module")
+def solved(problem):
+    sol = problem.solve(NOMINAL)
+    return sol, verify_solution(problem, NOMINAL, sol)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_cold_start_converges(solved):
+    sol, _ = solved
+    assert sol.feasible, sol.reason
+    assert sol.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert sol.violations[0][1] < 1e-3, sol.violations[:3]
+    c = OWSConfig()
+    assert np.all(
+        (sol.durations >= c.duration_min - 1e-6) & (sol.durations <= c.duration_max + 1e-6)
+    )
+    assert np.isfinite(sol.cost) and sol.cost > 0
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_solution_satisfies_dynamics_defects_boundaries_with_mujoco(solved):
+    sol, check = solved
+    assert check["dynamics"] < 1e-3, check  # N m, MuJoCo mj_rne vs B u + J^T lambda
+    assert check["defects"] < 1e-3, check  # Hermite-Simpson defects recomputed in numpy
+    assert check["keyframe_pos"] < 1e-3 and check["keyframe_vel"] < 1e-3, check
+    assert check["landing"] < 1e-3, check  # foot placement of the new stance foot
+    assert check["torque_excess"] <= 1e-6, check
+    assert check["collision_margin_stages"] > -1e-3, check  # eq. 3.7 at the stage points
+    assert check["stance_drift"] < 1e-3, check  # m, stance toe/heel at every stage point
+    assert check["loop_drift"] < 1e-3, check  # m^2, achilles rods
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_stance_foot_and_rods_hold_at_knot_zero(problem, solved):
+    """Holonomic rows are exact at each domain's first knot (acceleration level elsewhere)."""
+    sol, _ = solved
+    f = problem.fns
+    for j, leg in enumerate(("left", "right")):
+        cp = np.array(f.contact_pos[leg](sol.q[j][:, 0])).ravel()
+        centre = np.zeros(2) if j == 0 else np.asarray(NOMINAL.step)
+        np.testing.assert_allclose(cp[[1, 2, 3, 4]], [centre[1], 0.02, 0.02, centre[1]], atol=1e-4)
+        assert np.abs(np.array(f.loop_pos(sol.q[j][:, 0]))).max() < 1e-4
+
+
+def test_impossible_step_is_infeasible_with_reason(problem):
+    tr = NOMINAL._replace(step=(1.4, -0.27))
+    sol = problem.solve(tr)
+    assert not sol.feasible
+    assert "pre-check" in sol.reason and "1.426" in sol.reason
+
+
+def test_solver_failure_is_reported_not_raised(problem):
+    """A NaN guess makes IPOPT stop at once; the result carries its status as the reason."""
+    x0 = problem.initial_guess(NOMINAL)
+    x0[:] = np.nan
+    sol = problem.solve(NOMINAL, x0=x0)
+    assert not sol.feasible
+    assert sol.reason, sol
+    assert sol.status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def test_unknown_stance_names_the_field(problem):
+    with pytest.raises(ValueError, match="Transition.stance"):
+        problem.solve(NOMINAL._replace(stance="middle"))
+
+
+def test_bad_config_names_the_key():
+    with pytest.raises(ValueError, match="OWSConfig.table"):
+        OWSConfig(table="rk4")
