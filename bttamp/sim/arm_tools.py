@@ -152,7 +152,7 @@ def add_tool_rack(spec: mujoco.MjSpec, pos, yaw: float = 0.0) -> mujoco.MjsBody:
 
 def rack_marker_pose():
     """Marker frame (pos, quat) in the rack frame: on the shelf on top of the back beam."""
-    return (0.0, 0.075, RAIL_TOP + 0.008), (1.0, 0.0, 0.0, 0.0)
+    return (0.0, 0.075, RAIL_TOP + 0.0085), (1.0, 0.0, 0.0, 0.0)  # 0.5 mm proud of the shelf
 
 
 def dock_pose(tool: str):
