@@ -15,9 +15,12 @@ plastic-impact reset map of w, domain 2 (stance w, s lifts off and swings).
           l_min^2 - |FK_l - FK_r|^2 <= 0 per point pair                     (3.6, 3.7)
           apex CoM position (x, y, z), velocity (x, y, 0), foot placement  (E_key)
 
-Holonomic constraints (stance foot, rods) are imposed on position and velocity at the first
-knot of each domain and on acceleration at every stage point; between knots they hold to the
-collocation accuracy (:func:`verify_solution` measures the drift with MuJoCo).
+Holonomic constraints (stance foot, rods) are imposed on velocity at the first knot of each
+domain, on position at every knot and on acceleration at every stage point. With acceleration
+rows alone (FROST's choice) the stance foot drifted 9 cm (3 intervals) and 3.8 cm (8
+intervals) by the MuJoCo re-check, i.e. first order; with position rows at the knots it is
+0.6 mm at the midpoints (3 intervals). The rows are then not independent in the limit h -> 0
+(Posa, Kuindersma & Tedrake, ICRA 2016, add velocity corrections for that); IPOPT copes here.
 
 The NLP is built once per stance leg with the keyframes and foot placement as parameters, so
 gait-library solves reuse it and can be warm-started from a neighbour's solution.
