@@ -95,9 +95,11 @@ class AbstractMetricStore(abc.ABC):
     ) -> MetricRecord:
         """Inserts `name` or appends a version (e.g. a perception update of a pose)."""
         with self.transaction():
-            if name in self.names():
-                return self.update(name, value, stamp=stamp, frame=frame)
-            return self.insert(name, kind, value, stamp=stamp, frame=frame)
+            try:
+                self.query(name)
+            except KeyError:
+                return self.insert(name, kind, value, stamp=stamp, frame=frame)
+            return self.update(name, value, stamp=stamp, frame=frame)
 
 
 _SCHEMA = """

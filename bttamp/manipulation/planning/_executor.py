@@ -137,7 +137,7 @@ class Executor:
       skills: skill type name -> `bt.HostAction` subclass implementing it (Table 5.1).
       context: any object the skills need (e.g. the metric store, the simulator); it is put on
         every tree's blackboard under the key "kb".
-      config: `ExecutorConfig`.
+      config: `ExecutorConfig` (default: its defaults).
       trees: the BehaviorTree.CPP v4 file with one tree per action.
       planner: (domain, store, goal) -> Plan; default `plan_from_store` with the config's
         engine and timeout.
@@ -157,11 +157,12 @@ class Executor:
         skills: Mapping[str, type[bt.HostLeaf]],
         *,
         context: Any = None,
-        config: ExecutorConfig = ExecutorConfig(),  # noqa: B008 - frozen, never mutated
+        config: ExecutorConfig | None = None,
         trees: str | pathlib.Path = TREES_PATH,
         planner: Callable[[upm.Problem, LogicalStore, list], Plan] | None = None,
         on_tick: Callable[[float, LogicalStore], None] | None = None,
     ):
+        config = config or ExecutorConfig()
         self.domain, self.store, self.goal = domain, store, [(p, tuple(a)) for p, a in goal]
         self.config, self.context, self.on_tick = config, context, on_tick
         self.schemas = action_schemas(domain)

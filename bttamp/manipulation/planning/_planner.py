@@ -33,6 +33,11 @@ import unified_planning.model as upm
 from unified_planning.engines import PlanGenerationResultStatus as Status
 from unified_planning.shortcuts import OneshotPlanner
 
+from bttamp.manipulation.knowledge import is_subtype, pddl_constants
+from bttamp.manipulation.planning._ground import action_schemas, relaxed_reachable
+from bttamp.manipulation.planning._lpg import run_lpg
+from bttamp.manipulation.planning._pddl import problem_from_store
+
 DEFAULT_ENGINE = "lpg"
 
 
@@ -181,8 +186,6 @@ def solve(problem: upm.Problem, engine: str = DEFAULT_ENGINE, timeout: float = 6
 
 
 def _solve_lpg(problem: upm.Problem, timeout: float) -> Plan:
-    from bttamp.manipulation.planning._lpg import run_lpg
-
     try:
         text, log, elapsed = run_lpg(problem, timeout)
     except FileNotFoundError as err:
@@ -214,10 +217,6 @@ def plan_from_store(
     Raises:
       UnsolvableError, PlanningError, PddlError: as for `solve` and `problem_from_store`.
     """
-    from bttamp.manipulation.knowledge import is_subtype, pddl_constants
-    from bttamp.manipulation.planning._ground import action_schemas, relaxed_reachable
-    from bttamp.manipulation.planning._pddl import problem_from_store
-
     goal = list(goal)
     problem = problem_from_store(domain, store, goal)
     objects = {**store.instances(), **pddl_constants()}
