@@ -45,11 +45,20 @@ def apex_speed_eq34(v, sigma, omega, root):
       v: CoM velocity at the recalculation instant, m/s. sigma: tangent manifold sigma', m^4/s^2.
       omega: 1/s. root: +1 or -1, the sign in front of the inner square root.
     Returns: (speed >= 0 in m/s, code) with code RECOVERABLE, NEGATIVE_DISCRIMINANT or
-      APEX_NOT_REACHED; speed is 0 when the code is not RECOVERABLE.
+      APEX_NOT_REACHED; speed is 0 when the code is not RECOVERABLE. The '-' root is computed as
+      omega^2 sigma' / ('+' root) (same value, no cancellation), and a discriminant within
+      32 eps of zero counts as zero (it is an exact square when sigma' comes from the state).
     """
-    disc = jnp.asarray(v**4 - 4.0 * omega**2 * sigma)  # eq. 3.4 discriminant
-    ok_disc = disc >= 0.0
-    u = 0.5 * (v**2 + root * jnp.sqrt(jnp.where(ok_disc, disc, 0.0)))  # eq. 3.4
+    v2 = jnp.asarray(v) ** 2
+    w2s = omega**2 * sigma
+    disc = v2**2 - 4.0 * w2s  # eq. 3.4 discriminant
+    # rounding tolerance: when sigma' comes from the state, disc is a perfect square (>= 0)
+    tol = 32.0 * jnp.finfo(jnp.result_type(disc)).eps * (v2**2 + 4.0 * jnp.abs(w2s))
+    ok_disc = disc >= -tol
+    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
+    big = 0.5 * (v2 + sq)  # the '+' root of eq. 3.4
+    small = jnp.where(big > 0.0, w2s / jnp.where(big > 0.0, big, 1.0), 0.5 * (v2 - sq))  # '-' root
+    u = jnp.where(root > 0.0, big, small)  # eq. 3.4 (Vieta form of the '-' root: no cancellation)
     ok_u = u > 0.0
     code = jnp.where(
         ~ok_disc, NEGATIVE_DISCRIMINANT, jnp.where(ok_u, RECOVERABLE, APEX_NOT_REACHED)
