@@ -50,6 +50,7 @@ from bttamp.bt._status import RUNNING as RUNNING
 from bttamp.bt._status import SUCCESS as SUCCESS
 from bttamp.bt._status import Status as Status
 from bttamp.bt._table import NodeTable as NodeTable
+from bttamp.bt._table import rows_of as rows_of
 from bttamp.bt._tree import Document as Document
 from bttamp.bt._tree import Fallback as Fallback
 from bttamp.bt._tree import ForceFailure as ForceFailure
@@ -146,6 +147,7 @@ __all__ = [
     "reference_tick",
     "render_ascii",
     "render_dot",
+    "rows_of",
     "to_xml",
     "write_xml",
 ]

@@ -183,7 +183,27 @@ def _dispatch(index, fns, *args):
     return jax.lax.switch(index, fns, *args)
 
 
-_FINISH = [functools.partial(_finish, k) for k in range(M.NUM_KINDS)]
+def _finish_any(kind, f: _Frame, mem, param):
+    """:func:`_finish` for a static kind, or a select over every kind for a traced one
+    (one small computation instead of a 20-way ``lax.switch``: much faster to compile)."""
+    if isinstance(kind, int | np.integer):
+        return _finish(int(kind), f, mem, param)
+    cands = [_finish(k, f, mem, param) for k in range(M.NUM_KINDS)]
+    which = [kind == k for k in range(M.NUM_KINDS)]
+    status = jnp.select(which, [c[0] for c in cands], IDLE)
+    return status.astype(I32), jnp.select(which, [c[1] for c in cands], mem).astype(I32)
+
+
+def _enter_frame(x, ticked, t0, time, cond) -> _Frame:
+    """The frame a control node opens when entered (``cond``: a Precondition's test)."""
+    k = x.kind
+    start = jnp.where(_in(k, (M.SEQUENCE, M.SEQUENCE_WITH_MEMORY, M.FALLBACK)), x.mem, 0)
+    expired = _in(k, (M.TIMEOUT,)) & x.live & (time - t0 >= x.param[0])
+    done = _in(k, (M.RUN_ONCE,)) & (x.mem != 0)
+    empty = _in(k, (M.SLOT,)) & (x.nchild == 0)
+    going = ~(expired | done | empty) & cond
+    z = jnp.zeros((), I32)
+    return _Frame(k, ticked, going, start.astype(I32), z, z, z, z)
 
 
 def _leaf_inputs(node: FlatNode):
@@ -510,11 +530,7 @@ class CompiledTree:
             state.t0[e],
             state.live[e],
         )
-        fns = [self._ev_nop, self._ev_leaf, self._ev_enter, self._ev_exit, self._ev_enter_cond]
-
-        def body(carry, x):
-            return jax.lax.switch(x.code, [functools.partial(f, time=time) for f in fns], carry, x)
-
+        body = functools.partial(self._event, time=time)
         init = (self._stack0(), bb, state.errors)
         carry, ys = jax.lax.scan(body, init, xs, unroll=self.unroll)
         return carry, ys, _EvIdx(tab.ev_first, tab.ev_final)
@@ -560,14 +576,6 @@ class CompiledTree:
     def _ticked(par: _Frame, x: _Event):
         return par.ticked & par.going & (x.pos >= par.start)
 
-    def _ev_nop(self, carry, x, time):
-        return carry, _Out(
-            jnp.zeros((), bool),
-            jnp.zeros((), I32),
-            jnp.asarray(x.mem, I32),
-            jnp.asarray(x.t0, jnp.float32),
-        )
-
     def _ev_leaf(self, carry, x, time):
         stack, bb, err = carry
         par = _get(stack, x.depth - 1)
@@ -588,16 +596,8 @@ class CompiledTree:
         par = _get(stack, x.depth - 1)
         ticked = self._ticked(par, x)
         t0 = jnp.where(ticked & ~x.live, time, x.t0)
-        k = x.kind
-        start = jnp.where(_in(k, (M.SEQUENCE, M.SEQUENCE_WITH_MEMORY, M.FALLBACK)), x.mem, 0)
-        expired = _in(k, (M.TIMEOUT,)) & x.live & (time - t0 >= x.param[0])
-        done = _in(k, (M.RUN_ONCE,)) & (x.mem != 0)
-        empty = _in(k, (M.SLOT,)) & (x.nchild == 0)
-        going = ~(expired | done | empty) & cond
-        z = jnp.zeros((), I32)
-        frame = _Frame(k, ticked, going, start.astype(I32), z, z, z, z)
-        stack = _set(stack, x.depth, frame)
-        return (stack, bb, err), _Out(ticked, z, jnp.asarray(x.mem, I32), t0)
+        stack = _set(stack, x.depth, _enter_frame(x, ticked, t0, time, cond))
+        return (stack, bb, err), _Out(ticked, jnp.zeros((), I32), jnp.asarray(x.mem, I32), t0)
 
     def _ev_enter_cond(self, carry, x, time):
         stack, bb, err = carry
@@ -611,11 +611,46 @@ class CompiledTree:
         stack, bb, err = carry
         f = _get(stack, x.depth)
         par = _get(stack, x.depth - 1)
-        status, mem = _dispatch(x.kind, _FINISH, f, jnp.asarray(x.mem, I32), x.param)
+        status, mem = _finish_any(x.kind, f, jnp.asarray(x.mem, I32), x.param)
         status = jnp.where(f.ticked, status, IDLE).astype(I32)
         mem = jnp.where(f.ticked, mem, x.mem).astype(I32)
         stack = _set(stack, x.depth - 1, _report(par, x.pos, f.ticked, status))
         return (stack, bb, err), _Out(f.ticked, status, mem, jnp.asarray(x.t0, jnp.float32))
+
+    def _event(self, carry, x, time):
+        """Any event with traced code and kind (the ``lax.scan`` body): every case is
+        computed and selected; only the leaf call sits behind a ``lax.cond``."""
+        stack, bb, err = carry
+        is_leaf, is_cond, is_exit = x.code == T.EV_LEAF, x.code == T.EV_ENTER_COND, x.code == T.EV_EXIT
+        is_enter = (x.code == T.EV_ENTER) | is_cond
+        par, own = _get(stack, x.depth - 1), _get(stack, x.depth)
+        ticked = self._ticked(par, x)
+        t0 = jnp.where((is_leaf | is_enter) & ticked & ~x.live, time, x.t0)
+        ctx = LeafContext(time, time - t0, ~x.live, jnp.asarray(x.node, I32))
+
+        def call(bb):
+            return jax.lax.switch(x.branch, self.branches, bb, x.param, ctx, ticked & is_leaf)
+
+        status, bb = jax.lax.cond(is_leaf | is_cond, call, lambda bb: (jnp.zeros((), I32), bb), bb)
+        valid = (status == RUNNING) | (status == SUCCESS) | (status == FAILURE)
+        bad_cond = is_leaf & ticked & (x.kind == M.CONDITION) & (status == RUNNING)
+        bad = is_leaf & ticked & ~valid
+        err = err | jnp.where(bad_cond, 1, 0) | jnp.where(bad, 2, 0)
+        leaf_s = jnp.where(ticked, jnp.where(bad_cond | bad, FAILURE, status), IDLE).astype(I32)
+        frame = _enter_frame(x, ticked, t0, time, jnp.where(is_cond, status == SUCCESS, True))
+        ex_s, ex_mem = _finish_any(x.kind, own, x.mem, x.param)
+        ex_s = jnp.where(own.ticked, ex_s, IDLE).astype(I32)
+        ex_mem = jnp.where(own.ticked, ex_mem, x.mem).astype(I32)
+        rep_t = (is_leaf & ticked) | (is_exit & own.ticked)
+        stack = _set(stack, x.depth - 1, _report(par, x.pos, rep_t, jnp.where(is_leaf, leaf_s, ex_s)))
+        stack = _set(stack, x.depth, _Frame(*(jnp.where(is_enter, a, b) for a, b in zip(frame, own, strict=True))))
+        out = _Out(
+            jnp.where(is_exit, own.ticked, ticked),
+            jnp.where(is_leaf, leaf_s, jnp.where(is_exit, ex_s, 0)).astype(I32),
+            jnp.where(is_exit, ex_mem, x.mem).astype(I32),
+            t0.astype(jnp.float32),
+        )
+        return (stack, bb, err), out
 
     # ---------------------------------------------------------------- slots
     def slot_index(self, name: str, tree: int = 0) -> int:
