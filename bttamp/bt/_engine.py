@@ -621,7 +621,11 @@ class CompiledTree:
         """Any event with traced code and kind (the ``lax.scan`` body): every case is
         computed and selected; only the leaf call sits behind a ``lax.cond``."""
         stack, bb, err = carry
-        is_leaf, is_cond, is_exit = x.code == T.EV_LEAF, x.code == T.EV_ENTER_COND, x.code == T.EV_EXIT
+        is_leaf, is_cond, is_exit = (
+            x.code == T.EV_LEAF,
+            x.code == T.EV_ENTER_COND,
+            x.code == T.EV_EXIT,
+        )
         is_enter = (x.code == T.EV_ENTER) | is_cond
         par, own = _get(stack, x.depth - 1), _get(stack, x.depth)
         ticked = self._ticked(par, x)
@@ -642,8 +646,14 @@ class CompiledTree:
         ex_s = jnp.where(own.ticked, ex_s, IDLE).astype(I32)
         ex_mem = jnp.where(own.ticked, ex_mem, x.mem).astype(I32)
         rep_t = (is_leaf & ticked) | (is_exit & own.ticked)
-        stack = _set(stack, x.depth - 1, _report(par, x.pos, rep_t, jnp.where(is_leaf, leaf_s, ex_s)))
-        stack = _set(stack, x.depth, _Frame(*(jnp.where(is_enter, a, b) for a, b in zip(frame, own, strict=True))))
+        stack = _set(
+            stack, x.depth - 1, _report(par, x.pos, rep_t, jnp.where(is_leaf, leaf_s, ex_s))
+        )
+        stack = _set(
+            stack,
+            x.depth,
+            _Frame(*(jnp.where(is_enter, a, b) for a, b in zip(frame, own, strict=True))),
+        )
         out = _Out(
             jnp.where(is_exit, own.ticked, ticked),
             jnp.where(is_leaf, leaf_s, jnp.where(is_exit, ex_s, 0)).astype(I32),
