@@ -1,5 +1,11 @@
 """bttamp.estimation: contact-aided right-invariant EKF (thesis §4.4) and its baselines."""
 
+from bttamp.estimation._baselines import Trajectory as Trajectory
+from bttamp.estimation._baselines import dead_reckoning as dead_reckoning
+from bttamp.estimation._baselines import finite_difference as finite_difference
+from bttamp.estimation._baselines import integrate_position as integrate_position
+from bttamp.estimation._baselines import kinematic_velocity as kinematic_velocity
+from bttamp.estimation._baselines import low_pass as low_pass
 from bttamp.estimation._kinematics import LEG_JOINTS as LEG_JOINTS
 from bttamp.estimation._kinematics import LEGS as LEGS
 from bttamp.estimation._kinematics import LegChain as LegChain
@@ -17,9 +23,12 @@ from bttamp.estimation._lie import sek3_matrix as sek3_matrix
 from bttamp.estimation._lie import skew as skew
 from bttamp.estimation._lie import so3_exp as so3_exp
 from bttamp.estimation._lie import so3_log as so3_log
+from bttamp.estimation._log import ProprioLog as ProprioLog
+from bttamp.estimation._log import log_inputs as log_inputs
 from bttamp.estimation._noise import FilterNoise as FilterNoise
 from bttamp.estimation._noise import Vn100 as Vn100
 from bttamp.estimation._noise import filter_noise as filter_noise
+from bttamp.estimation._qekf import Qekf as Qekf
 from bttamp.estimation._riekf import GRAVITY as GRAVITY
 from bttamp.estimation._riekf import RiekfInputs as RiekfInputs
 from bttamp.estimation._riekf import RiekfState as RiekfState
@@ -38,17 +47,26 @@ __all__ = [
     "LEGS",
     "LEG_JOINTS",
     "FilterNoise",
+    "ProprioLog",
+    "Qekf",
+    "Trajectory",
     "LegChain",
     "RiekfInputs",
     "RiekfState",
     "Vn100",
     "cassie_leg_chain",
+    "dead_reckoning",
     "encoders_from_qpos",
     "error_dynamics",
     "filter_noise",
+    "finite_difference",
+    "integrate_position",
+    "kinematic_velocity",
     "left_jacobian",
     "leg_fk",
     "legs_kinematics",
+    "log_inputs",
+    "low_pass",
     "riekf_augment",
     "riekf_correct",
     "riekf_init",

@@ -5,7 +5,10 @@ from the IMU site's body (pelvis) down to each foot, with their fixed offsets, j
 reference angles. The four-bar and achilles closures are not needed for FK because the foot
 position follows from the serial tree once the passive joints are measured: hip roll, yaw and
 pitch, knee, shin (the knee spring), tarsus and the foot joint, 7 encoder angles per leg.
-The contact point is the middle of the foot's collision capsule, a point of the foot body.
+The contact point is a point of the foot's collision capsule axis: its heel end (default), its
+middle, or its toe end (the end that is forward in the pelvis frame at the ``home`` keyframe).
+Cassie's line foot pivots about the end that touched down first, so that end, not the middle,
+is the point that stays put on the ground (heel-first in the held-stepping motion).
 """
 
 from __future__ import annotations
@@ -43,17 +46,25 @@ def _mat(quat):
     return m.reshape(3, 3)
 
 
-def cassie_leg_chain(model: mujoco.MjModel, site: str = "imu") -> LegChain:
+CONTACT_POINTS = ("toe", "center", "heel")
+
+
+def cassie_leg_chain(model: mujoco.MjModel, site: str = "imu", contact: str = "heel") -> LegChain:
     """Extracts both legs' chains from a compiled Cassie model.
 
     Args:
       model: compiled menagerie Cassie (``load_spec("agility_cassie", ...).compile()``).
       site: name of the IMU site; its body must be the root of both legs.
+      contact: contact point on the foot capsule axis, one of ``CONTACT_POINTS``.
 
     Raises:
       ValueError: a joint, body or the foot collision capsule is missing, or a leg does not
         hang from the IMU site's body.
     """
+    if contact not in CONTACT_POINTS:
+        raise ValueError(
+            f"cassie_leg_chain: contact must be one of {CONTACT_POINTS}, got {contact!r}"
+        )
     sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
     if sid < 0:
         raise ValueError(f"cassie_leg_chain: no site {site!r} in the model")
@@ -89,10 +100,14 @@ def cassie_leg_chain(model: mujoco.MjModel, site: str = "imu") -> LegChain:
         out["axis"].append(model.jnt_axis[jids])
         out["anchor"].append(model.jnt_pos[jids])
         out["ref"].append(model.qpos0[model.jnt_qposadr[jids]])
-        out["tip"].append(model.geom_pos[caps[0]])
+        g = caps[0]
+        half = _mat(model.geom_quat[g])[:, 2] * model.geom_size[g, 1]
+        out["tip"].append(
+            np.stack([model.geom_pos[g] + half, model.geom_pos[g], model.geom_pos[g] - half])
+        )
         out["adr"].append(model.jnt_qposadr[jids])
     f = lambda k: jnp.asarray(np.stack(out[k]), jnp.float32)
-    return LegChain(
+    chain = LegChain(
         pos=f("pos"),
         rot=f("rot"),
         axis=f("axis"),
@@ -100,9 +115,21 @@ def cassie_leg_chain(model: mujoco.MjModel, site: str = "imu") -> LegChain:
         ref=f("ref"),
         base_pos=jnp.asarray(model.site_pos[sid], jnp.float32),
         base_rot=jnp.asarray(_mat(model.site_quat[sid]), jnp.float32),
-        tip=f("tip"),
+        tip=f("tip")[:, 1],
         qpos_adr=np.stack(out["adr"]),
     )
+    if contact == "center":
+        return chain
+    tips = []
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
+    qpos = model.key_qpos[key] if key >= 0 else model.qpos0
+    for leg in range(2):  # order the two ends by x in the IMU frame at the home pose
+        q = jnp.asarray(qpos[chain.qpos_adr[leg]], jnp.float32)
+        ends = [leg_fk(chain._replace(tip=f("tip")[:, i]), leg, q)[0] for i in (0, 2)]
+        toe_first = bool(ends[0][0] > ends[1][0])
+        i = (0 if toe_first else 2) if contact == "toe" else (2 if toe_first else 0)
+        tips.append(f("tip")[leg, i])
+    return chain._replace(tip=jnp.stack(tips))
 
 
 def _axis_angle(axis, angle):

@@ -7,4 +7,5 @@ so ``bttamp list`` stays fast.
 
 EXPERIMENTS: dict[str, str] = {
     "push_demo": "bttamp.experiments.push_demo",
+    "riekf_walk": "bttamp.experiments.riekf_walk",
 }
