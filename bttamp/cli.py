@@ -15,11 +15,14 @@ __all__ = ["main"]
 
 def _summary(module: str) -> str:
     """First docstring line of a module, read without importing it (keeps --help fast)."""
-    spec = importlib.util.find_spec(module)
-    if spec is None or spec.origin is None:
-        return "(module not found)"
-    with open(spec.origin) as f:
-        doc = ast.get_docstring(ast.parse(f.read())) or ""
+    if module in sys.modules:
+        doc = sys.modules[module].__doc__ or ""
+    else:
+        spec = importlib.util.find_spec(module)
+        if spec is None or spec.origin is None:
+            return "(module not found)"
+        with open(spec.origin) as f:
+            doc = ast.get_docstring(ast.parse(f.read())) or ""
     return doc.strip().splitlines()[0] if doc.strip() else ""
 
 

@@ -3,7 +3,7 @@
 =================  =============================================
 ``config.yaml``    the resolved config (every default filled in)
 ``metrics.json``   scalar metrics
-``<name>.parquet`` tables (one row per sweep element or sample)
+``<name>.csv``     tables (one row per sweep element or sample)
 ``<name>.png``     plots
 ``<name>.rrd``     rerun recordings, where the config asks for one
 ``sweep/``         finished sweep chunks, for resuming
@@ -12,6 +12,8 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import os
 import pathlib
@@ -82,18 +84,24 @@ class RunDir:
         return path
 
     def save_table(self, name: str, columns: Mapping[str, np.ndarray]) -> pathlib.Path:
-        """Writes equal-length 1-D columns as ``<name>.parquet``."""
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        """Writes equal-length 1-D columns as ``<name>.csv`` (a header row, then one row each).
 
+        CSV rather than Parquet: no binary dependency on offline GPU nodes, and every
+        dataframe library reads it.
+        """
         arrays = {k: np.asarray(v) for k, v in columns.items()}
         lengths = {k: len(v) for k, v in arrays.items()}
         if len(set(lengths.values())) > 1:
             raise ValueError(f"table {name!r}: columns differ in length: {lengths}")
-        path = self.path / f"{name}.parquet"
-        tmp = path.with_name(f".{path.name}.tmp")
-        pq.write_table(pa.table(arrays), tmp)
-        os.replace(tmp, path)
+        bad = [k for k, v in arrays.items() if v.ndim != 1]
+        if bad:
+            raise ValueError(f"table {name!r}: columns {bad} are not 1-D")
+        buf = io.StringIO()
+        writer = csv.writer(buf)
+        writer.writerow(arrays)
+        writer.writerows(zip(*(v.tolist() for v in arrays.values()), strict=True))
+        path = self.path / f"{name}.csv"
+        atomic_write_bytes(path, buf.getvalue().encode())
         return path
 
     def save_figure(self, name: str, fig) -> pathlib.Path:
