@@ -1,5 +1,6 @@
 """PDDL domain, problem generation, temporal planning and POPF plans (thesis 5.3.1, 5.6.1)."""
 
+import functools
 import time
 
 import pytest
@@ -8,10 +9,15 @@ from bttamp.manipulation import knowledge as kb
 from bttamp.manipulation import planning as pl
 
 
+@functools.cache
+def _domain():
+    cell = kb.load_knowledge(kb.PREDICATES_PATH)
+    return pl.load_domain(predicates=cell.predicates)  # never mutated: problems clone it
+
+
 def _setup(n_connectors):
     cell = kb.load_knowledge(kb.PREDICATES_PATH, kb.assembly_scene_xml(n_connectors))
-    domain = pl.load_domain(predicates=cell.predicates)
-    return cell, domain, kb.LogicalStore.from_cell(cell)
+    return cell, _domain(), kb.LogicalStore.from_cell(cell)
 
 
 def _simulate(domain, store, plan):
