@@ -140,7 +140,7 @@ def test_failed_tree_halts_records_and_replans(domain):
     assert result.counters.replans == 1 and len(result.plans) == 2
     (failure,) = result.failures
     assert failure.item.action == "insert" and "behavior tree failed at" in failure.reason
-    assert "electromechanical.xml" in failure.reason and "Insert" in failure.reason
+    assert "electromechanical_trees.xml" in failure.reason and "Insert" in failure.reason
     replan = [(i.action, i.args[2] if len(i.args) > 2 else None) for i in result.plans[1].items]
     assert ("insert", "conn0") in replan and ("unplug", "conn0") not in replan  # still held
 

@@ -5,7 +5,7 @@ advances by `dt`):
 
 1. every waiting action whose predecessors in the action graph have finished starts, if its
    at-start conditions hold in the logical store: its at-start effects are applied and its
-   behavior tree (`trees/electromechanical.xml`, the tree whose ID is the action's name) is
+   behavior tree (`electromechanical_trees.xml`, the tree whose ID is the action's name) is
    built with the arguments on the blackboard as `arg0..argN`;
 2. every running tree is ticked once, independent actions side by side; after the tick the
    action's over-all conditions must hold; when its tree succeeds its at-end conditions are
@@ -39,7 +39,7 @@ from bttamp.manipulation.planning._planner import (
 )
 from bttamp.manipulation.planning._skills import skill_registry
 
-TREES_PATH = pathlib.Path(__file__).parent / "trees" / "electromechanical.xml"
+TREES_PATH = pathlib.Path(__file__).with_name("electromechanical_trees.xml")
 
 Fact = tuple[str, tuple[str, ...]]
 

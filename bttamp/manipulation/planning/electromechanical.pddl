@@ -2,7 +2,7 @@
 ;; Types and predicates are those of the knowledge cell (knowledge_cell.xsd and
 ;; electromechanical_predicates.xml); load_domain() checks that they agree.
 ;; Durations are nominal seconds; the executor runs the behavior tree of each action
-;; (trees/*.xml) for as long as it takes. The arm's mutual exclusion comes from the tool
+;; (electromechanical_trees.xml) for as long as it takes. The arm's mutual exclusion comes from the tool
 ;; predicates (one tool attached, one object held); detect_keypoints only needs the camera.
 (define (domain electromechanical)
   (:requirements :strips :typing :durative-actions)
