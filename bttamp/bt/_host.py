@@ -179,7 +179,8 @@ class HostTree:
         )
         self.time, self.count = 0.0, 0
         self.history: list[Snapshot] = []
-        self.last: Snapshot | None = None
+        self._last: Snapshot | None = None
+        self._order: list[int] = []
         n = len(tree.nodes)
         self._live, self._mem, self._t0 = [False] * n, [0] * n, [0.0] * n
         self._ticked, self._ret = [-1] * n, [IDLE] * n
@@ -202,16 +203,21 @@ class HostTree:
     def tick(self, time: float) -> Status:
         """Tick the root once at simulated ``time`` (s); return its status."""
         self.time, self.count = float(time), self.count + 1
-        self._halted = set()
-        root = self._tick(0)
-        statuses = tuple(
-            self._ret[i] if self._ticked[i] == self.count else IDLE
-            for i in range(len(self.tree.nodes))
-        )
-        self.last = Snapshot(self.time, root, statuses, frozenset(self._halted))
+        self._halted, self._order, self._last = set(), [], None
+        self._root = self._tick(0)
         if self.record:
             self.history.append(self.last)
-        return root
+        return self._root
+
+    @property
+    def last(self) -> Snapshot | None:
+        """The :class:`Snapshot` of the last tick (built on first access)."""
+        if self._last is None and self.count:
+            statuses = [IDLE] * len(self.tree.nodes)
+            for i in self._order:
+                statuses[i] = self._ret[i]
+            self._last = Snapshot(self.time, self._root, tuple(statuses), frozenset(self._halted))
+        return self._last
 
     def halt(self) -> None:
         """Halt every RUNNING node (e.g. before dropping the tree)."""
@@ -221,6 +227,7 @@ class HostTree:
     def _tick(self, i: int) -> Status:
         node = self.tree.nodes[i]
         self._ticked[i] = self.count
+        self._order.append(i)
         if not self._live[i]:
             self._t0[i] = self.time
         if node.model.is_leaf:
