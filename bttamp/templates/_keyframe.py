@@ -10,28 +10,35 @@ T_SE(k^c, a_sys, p_env), computed from the PIPM solutions:
    (T_SE(k, a, p) = T_SE(apply_perturbation(k, p), a, none));
 2. sagittal: the next foot is `length` ahead; the next sagittal keyframe is the target cell's
    centre; the contact switch and (t1, t2) follow from _switching.sagittal_switch;
-3. lateral: the next foot is `width` to the swing-leg side (negative width = crossed legs); the
-   lateral CoM is propagated t1 on the current foot, t2 on the next (the same timing, §3.3.1);
+3. lateral: the lateral CoM is propagated t1 on the current foot, t2 on the next (the same timing,
+   §3.3.1). Where the next foot goes depends on TransitionConfig.lateral_mode:
+   - "width" (default): `width` to the swing-leg side (negative width = crossed legs);
+   - "eq33": where eq. 3.3 puts it to reach the target cell's lateral velocity (§3.3.1: "the next
+     lateral foot placement can be computed" from the timing); the width class is then a label
+     that `width_matches` checks (the class whose distance is nearest to the eq. 3.3 width);
 4. the stance foot alternates. The next lateral cell comes from the dynamics; `lateral_matches`
    says whether it is the action's lateral target, and `width_for_target` is the width that eq. 3.3
-   would need to hit the target's lateral velocity.
+   needs to hit the target's lateral velocity (in both modes).
 
 Lateral cells are expressed in the frame of the stance foot: positive offset/velocity point away
 from the stance foot, toward the side the CoM is on (stance_sign).
 """
 
 import dataclasses
+import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from bttamp.templates._partition import PartitionSpec, cell_centre, cell_of, nominal_cell
+from bttamp.templates._pipm import pipm_flow
 from bttamp.templates._stance import RIGHT, stance_sign
 from bttamp.templates._switching import lateral_foot_placement, lateral_step, sagittal_switch
 
 LENGTH_NAMES = ("small", "medium", "large")  # step length classes I
 WIDTH_NAMES = ("small", "medium", "large")  # step width classes W
+LATERAL_MODES = ("width", "eq33")
 
 
 class Keyframe(NamedTuple):
@@ -57,12 +64,18 @@ class TransitionConfig:
 
     step_lengths: tuple[float, ...] = (0.15, 0.30, 0.45)  # m, classes small, medium, large
     step_widths: tuple[float, ...] = (0.15, 0.25, 0.35)  # m, foot-to-foot lateral distance
+    lateral_mode: str = "width"  # "width": the class width; "eq33": eq. 3.3 foot (module doc)
 
     def __post_init__(self):
         for name in ("step_lengths", "step_widths"):
             vals = getattr(self, name)
             if len(vals) < 1 or any(not isinstance(x, int | float) for x in vals):
                 raise ValueError(f"TransitionConfig.{name}: expected a non-empty tuple of floats")
+        if self.lateral_mode not in LATERAL_MODES:
+            raise ValueError(
+                f"TransitionConfig.lateral_mode: expected one of {LATERAL_MODES}, "
+                f"got {self.lateral_mode!r}"
+            )
         if any(x == 0.0 for x in self.step_lengths):
             raise ValueError("TransitionConfig.step_lengths: a step length of 0 has no switch")
 
@@ -135,6 +148,7 @@ class Transition(NamedTuple):
     lateral_delta: jnp.ndarray  # () next lateral CoM offset from the next foot (stance frame), m
     lateral_v: jnp.ndarray  # () next lateral velocity (stance frame), m/s
     width_for_target: jnp.ndarray  # () step width that eq. 3.3 needs for the lateral target, m
+    width_matches: jnp.ndarray  # () bool: width_for_target is nearest to the action's width class
 
 
 def transition(
@@ -146,14 +160,17 @@ def transition(
     a: Action,
     p_sagittal=-1,
     p_lateral=-1,
+    lateral_mode: str = "width",
 ) -> Transition:
     """T_SE(k^c, a_sys, p_env) from the PIPM solutions (see the module docstring).
 
     Args:
       sag, lat: partitions (a common omega is assumed). lengths, widths: (n_len,), (n_wid,) class
         distances in m (TransitionConfig). k, a: keyframe and action. p_sagittal, p_lateral: p_env
-        cells, -1 for none.
+        cells, -1 for none. lateral_mode: "width" or "eq33" (static; see the module docstring).
     """
+    if lateral_mode not in LATERAL_MODES:
+        raise ValueError(f"lateral_mode: expected one of {LATERAL_MODES}, got {lateral_mode!r}")
     k = apply_perturbation(k, p_sagittal, p_lateral)
     omega = sag.omega
     lengths, widths = jnp.asarray(lengths), jnp.asarray(widths)
@@ -162,7 +179,14 @@ def transition(
     sw = sagittal_switch(dx0, vx0, dx1, vx1, lengths[a.length], omega)
     s = stance_sign(k.stance)
     dl0, vl0 = cell_centre(lat, k.lateral)
-    foot = s * widths[a.width]  # swing foot to the swing-leg side (world lateral axis)
+    _, vl_target = cell_centre(lat, a.lateral)
+    y_s, v_s = pipm_flow(s * dl0, s * vl0, omega, sw.t1)  # lateral at the switch (same timing)
+    t2 = jnp.where(sw.feasible, sw.t2, 1.0)  # eq. 3.3 needs t2 > 0
+    foot_target = lateral_foot_placement(y_s, v_s, omega, t2, -s * vl_target)  # eq. 3.3
+    if lateral_mode == "width":
+        foot = s * widths[a.width]  # swing foot to the swing-leg side (world lateral axis)
+    else:
+        foot = foot_target
     step = lateral_step(s * dl0, s * vl0, sw.t1, sw.t2, foot, omega)
     dl1, vl1 = -s * step.delta_next, -s * step.v_next  # next stance frame (sign flips)
     nxt = Keyframe(
@@ -170,8 +194,7 @@ def transition(
         cell_of(lat, dl1, vl1).astype(jnp.int32),
         (1 - k.stance).astype(jnp.int32),
     )
-    _, vl_target = cell_centre(lat, a.lateral)
-    foot_target = lateral_foot_placement(step.y_switch, step.v_switch, omega, sw.t2, -s * vl_target)
+    nearest = jnp.argmin(jnp.abs(widths - s * foot_target))
     return Transition(
         next=nxt,
         feasible=sw.feasible,
@@ -182,6 +205,7 @@ def transition(
         lateral_delta=dl1,
         lateral_v=vl1,
         width_for_target=s * foot_target,
+        width_matches=nearest == a.width,
     )
 
 
@@ -189,22 +213,25 @@ def transition_table(sag: PartitionSpec, lat: PartitionSpec, config: TransitionC
     """T_SE over every (keyframe, action) pair with p_env = none, as arrays for the keyframe game.
 
     Returns a dict of arrays of shape (n_keyframes, n_actions): 'next' (int32 flat next keyframe,
-    -1 where infeasible), 'feasible', 'lateral_matches', 't1', 't2', 'width_for_target'. Indices
+    -1 where infeasible) and every other Transition field ('feasible', 'lateral_matches',
+    'width_matches', 't1', 't2', 'x_switch', 'lateral_delta', 'lateral_v', 'width_for_target'),
+    each (n_keyframes, n_actions). Indices
     follow keyframe_index / action_index. Perturbed transitions: use the row of
     apply_perturbation(k, p).
     """
-    return _table(sag, lat, jnp.asarray(config.step_lengths), jnp.asarray(config.step_widths))
+    lengths, widths = jnp.asarray(config.step_lengths), jnp.asarray(config.step_widths)
+    return _table(sag, lat, lengths, widths, config.lateral_mode)
 
 
-@jax.jit
-def _table(sag, lat, lengths, widths):
+@functools.partial(jax.jit, static_argnums=4)
+def _table(sag, lat, lengths, widths, lateral_mode):
     n_s, n_l = sag.n_cells, lat.n_cells
     n_len, n_wid = lengths.shape[0], widths.shape[0]
     ks = keyframe_from_index(jnp.arange(n_s * n_l * 2), n_s, n_l)
     acts = action_from_index(jnp.arange(n_s * n_l * n_len * n_wid), n_s, n_l, n_len, n_wid)
 
     def one(k, a):
-        return transition(sag, lat, lengths, widths, k, a)
+        return transition(sag, lat, lengths, widths, k, a, lateral_mode=lateral_mode)
 
     tr = jax.vmap(lambda k: jax.vmap(lambda a: one(k, a))(acts))(ks)
     nxt = keyframe_index(tr.next, n_s, n_l)
@@ -212,7 +239,11 @@ def _table(sag, lat, lengths, widths):
         "next": jnp.where(tr.feasible, nxt, -1),
         "feasible": tr.feasible,
         "lateral_matches": tr.lateral_matches,
+        "width_matches": tr.width_matches,
         "t1": tr.t1,
         "t2": tr.t2,
+        "x_switch": tr.x_switch,
+        "lateral_delta": tr.lateral_delta,
+        "lateral_v": tr.lateral_v,
         "width_for_target": tr.width_for_target,
     }

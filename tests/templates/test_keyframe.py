@@ -1,5 +1,7 @@
 """Keyframes (definitions 3.3.2-3.3.3) and T_SE checked against integration of eq. 3.2."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -15,10 +17,10 @@ LAT = T.lateral_partition(OMEGA, float(GAIT.lateral_offset), 0.03, 0.1)
 TOL = dict(method="DOP853", rtol=1e-12, atol=1e-13)
 
 
-@jax.jit
-def _transitions(ks, acts, p_s, p_l):
+@functools.partial(jax.jit, static_argnums=4)
+def _transitions(ks, acts, p_s, p_l, mode="width"):
     L, W = jnp.asarray(CFG.step_lengths), jnp.asarray(CFG.step_widths)
-    f = lambda k, a, ps, pl: T.transition(SAG, LAT, L, W, k, a, ps, pl)
+    f = lambda k, a, ps, pl: T.transition(SAG, LAT, L, W, k, a, ps, pl, lateral_mode=mode)
     return jax.vmap(f)(ks, acts, p_s, p_l)
 
 
@@ -48,72 +50,85 @@ def test_indices_and_steady_state_keyframes():
     assert expected.sum() == 4 * 3 * 2
 
 
-def test_steady_walking_is_a_fixed_point_and_matches_integration(rng):
+@functools.cache
+def _table():
+    return {k: np.asarray(v) for k, v in T.transition_table(SAG, LAT, CFG).items()}
+
+
+def _pick(rng, n):
+    """Steady keyframe + steady action first, then random (keyframe, action) pairs."""
     kss = T.steady_state_keyframe(SAG, LAT, T.RIGHT)
-    n = 6
-    ks = T.Keyframe(
-        jnp.asarray([kss.sagittal, *rng.integers(0, 12, n - 1)], jnp.int32),
-        jnp.asarray([kss.lateral, *rng.integers(0, 12, n - 1)], jnp.int32),
-        jnp.asarray([1, *rng.integers(0, 2, n - 1)], jnp.int32),
-    )
-    acts = T.Action(
-        jnp.asarray([kss.sagittal, 5, 6, 7, 6, 2], jnp.int32),
-        jnp.asarray([kss.lateral, *rng.integers(0, 12, n - 1)], jnp.int32),
-        jnp.asarray([1, 1, 2, 2, 0, 1], jnp.int32),
-        jnp.asarray([1, *rng.integers(0, 3, n - 1)], jnp.int32),
-    )
-    none = -jnp.ones(n, jnp.int32)
-    tr = _transitions(ks, acts, none, none)
+    a_ss = T.Action(kss.sagittal, kss.lateral, jnp.int32(1), jnp.int32(1))
+    ki = [int(T.keyframe_index(kss, SAG.n_cells, LAT.n_cells)), *rng.integers(0, 288, n - 1)]
+    ai = [int(T.action_index(a_ss, 12, 12, 3, 3)), *rng.integers(0, 1296, n - 1)]
+    return kss, np.array(ki), np.array(ai)
+
+
+def test_steady_walking_is_a_fixed_point_and_matches_integration(rng):
+    tab = _table()
+    assert tab["next"].shape == (288, 1296)
+    assert 0.2 < tab["feasible"].mean() < 0.95  # both outcomes occur
+    kss, ki, ai = _pick(rng, 40)
     # steady walking: the steady keyframe maps to itself with the other stance foot
-    assert bool(tr.feasible[0]) and bool(tr.lateral_matches[0])
-    assert (int(tr.next.sagittal[0]), int(tr.next.lateral[0])) == (kss.sagittal, kss.lateral)
-    assert int(tr.next.stance[0]) == T.LEFT
-    np.testing.assert_allclose(tr.width_for_target[0], CFG.step_widths[1], rtol=1e-7)
-    # every feasible transition against direct integration of the two half steps
+    k_next = T.keyframe_from_index(tab["next"][ki[0], ai[0]], 12, 12)
+    assert (int(k_next.sagittal), int(k_next.lateral)) == (kss.sagittal, kss.lateral)
+    assert int(k_next.stance) == T.LEFT and tab["lateral_matches"][ki[0], ai[0]]
+    np.testing.assert_allclose(tab["width_for_target"][ki[0], ai[0]], CFG.step_widths[1], 1e-7)
+    # feasible table entries against direct integration of the two half steps
     (sd, sv), (ld, lv) = _centres()
+    ks = T.keyframe_from_index(ki, 12, 12)
+    acts = T.action_from_index(ai, 12, 12, 3, 3)
     refs, cells = [], []
-    for i in np.flatnonzero(np.asarray(tr.feasible)):
+    for i in np.flatnonzero(tab["feasible"][ki, ai])[:6]:
+        e = {name: tab[name][ki[i], ai[i]] for name in tab}
         s = 1.0 if int(ks.stance[i]) == T.RIGHT else -1.0
         l, w = CFG.step_lengths[int(acts.length[i])], CFG.step_widths[int(acts.width[i])]
-        x0 = [sd[ks.sagittal[i]], sv[ks.sagittal[i]]]
-        y0 = [s * ld[ks.lateral[i]], s * lv[ks.lateral[i]]]
-        ev = lambda _, q, x=float(tr.x_switch[i]): q[0] - x
-        ev.terminal = True
         one = lambda foot: lambda _, q: [q[1], OMEGA**2 * (q[0] - foot)]
-        sol = solve_ivp(one(0.0), (0, 5), x0, events=ev, **TOL)
-        np.testing.assert_allclose(sol.t_events[0][0], tr.t1[i], rtol=1e-6)
+        ev = lambda _, q, x=float(e["x_switch"]): q[0] - x
+        ev.terminal = True
+        sol = solve_ivp(
+            one(0.0), (0, 5), [sd[ks.sagittal[i]], sv[ks.sagittal[i]]], events=ev, **TOL
+        )
+        np.testing.assert_allclose(sol.t_events[0][0], e["t1"], rtol=1e-6)
         ev2 = lambda _, q, x=l + float(sd[acts.sagittal[i]]): q[0] - x
         ev2.terminal = True
         sol2 = solve_ivp(one(l), (0, 5), sol.y_events[0][0], events=ev2, **TOL)
-        np.testing.assert_allclose(sol2.t_events[0][0], tr.t2[i], rtol=1e-6)
+        np.testing.assert_allclose(sol2.t_events[0][0], e["t2"], rtol=1e-6)
         np.testing.assert_allclose(sol2.y_events[0][0][1], sv[acts.sagittal[i]], rtol=1e-6)
-        y_s = solve_ivp(one(0.0), (0, float(tr.t1[i])), y0, **TOL).y[:, -1]
-        y1 = solve_ivp(one(s * w), (0, float(tr.t2[i])), y_s, **TOL).y[:, -1]
+        y0 = [s * ld[ks.lateral[i]], s * lv[ks.lateral[i]]]
+        y_s = solve_ivp(one(0.0), (0, float(e["t1"])), y0, **TOL).y[:, -1]
+        y1 = solve_ivp(one(s * w), (0, float(e["t2"])), y_s, **TOL).y[:, -1]
         ref = [-s * (y1[0] - s * w), -s * y1[1]]  # next stance frame
-        np.testing.assert_allclose([tr.lateral_delta[i], tr.lateral_v[i]], ref, atol=1e-7)
-        assert int(tr.next.sagittal[i]) == int(acts.sagittal[i])
+        np.testing.assert_allclose([e["lateral_delta"], e["lateral_v"]], ref, atol=1e-7)
+        assert int(T.keyframe_from_index(e["next"], 12, 12).sagittal) == int(acts.sagittal[i])
         refs.append(ref)
-        cells.append(int(tr.next.lateral[i]))
+        cells.append(int(T.keyframe_from_index(e["next"], 12, 12).lateral))
     assert len(refs) >= 3
     np.testing.assert_array_equal(jax.jit(T.cell_of)(LAT, *np.array(refs).T), cells)
+
+
+def test_eq33_mode_and_perturbations(rng):
+    kss, ki, ai = _pick(rng, 8)
+    ks = T.keyframe_from_index(jnp.asarray(ki), 12, 12)
+    acts = T.action_from_index(jnp.asarray(ai), 12, 12, 3, 3)
+    # rows 0-3 unperturbed, rows 4-7 the same pairs perturbed to cells (9, 2)
+    ks2 = jax.tree.map(lambda x: jnp.concatenate([x[:4], x[:4]]), ks)
+    acts2 = jax.tree.map(lambda x: jnp.concatenate([x[:4], x[:4]]), acts)
+    p_s = jnp.asarray([-1] * 4 + [9] * 4, jnp.int32)
+    p_l = jnp.asarray([-1] * 4 + [2] * 4, jnp.int32)
+    te = _transitions(ks2, acts2, p_s, p_l, "eq33")
+    _, (_, lv) = _centres()
+    # eq. 3.3: the foot is placed so that the next apex has the target's lateral velocity
+    feas = np.asarray(te.feasible)
+    np.testing.assert_allclose(np.asarray(te.lateral_v)[feas], lv[acts2.lateral][feas], atol=1e-9)
+    assert bool(te.width_matches[0]) and int(te.next.lateral[0]) == int(kss.lateral)
     # a perturbation is the same as starting from the perturbed cells
-    p_s, p_l = jnp.full(n, 9, jnp.int32), jnp.full(n, 2, jnp.int32)
-    tp = _transitions(ks, acts, p_s, p_l)
-    kp = T.Keyframe(p_s, p_l, ks.stance)
-    t0 = _transitions(kp, acts, none, none)
-    for a, b in zip(jax.tree.leaves(tp), jax.tree.leaves(t0), strict=True):
-        np.testing.assert_array_equal(a, b)
-
-
-def test_transition_table_rows_match_single_transitions(rng):
-    tab = T.transition_table(SAG, LAT, CFG)
-    n_k, n_a = 2 * SAG.n_cells * LAT.n_cells, SAG.n_cells * LAT.n_cells * 9
-    assert tab["next"].shape == (n_k, n_a)
-    ki, ai = rng.integers(0, n_k, 6), rng.integers(0, n_a, 6)
-    ks = T.keyframe_from_index(jnp.asarray(ki), SAG.n_cells, LAT.n_cells)
-    acts = T.action_from_index(jnp.asarray(ai), SAG.n_cells, LAT.n_cells, 3, 3)
-    none = -jnp.ones(6, jnp.int32)
-    tr = _transitions(ks, acts, none, none)
-    nxt = np.where(tr.feasible, T.keyframe_index(tr.next, SAG.n_cells, LAT.n_cells), -1)
-    np.testing.assert_array_equal(np.asarray(tab["next"])[ki, ai], nxt)
-    assert 0.2 < float(np.mean(tab["feasible"])) < 0.95  # both outcomes occur
+    kp = T.Keyframe(jnp.full(4, 9, jnp.int32), jnp.full(4, 2, jnp.int32), ks2.stance[4:])
+    none = -jnp.ones(8, jnp.int32)
+    t0 = _transitions(
+        jax.tree.map(lambda a, b: jnp.concatenate([a, b]), kp, kp), acts2, none, none, "eq33"
+    )
+    for a, b in zip(jax.tree.leaves(te), jax.tree.leaves(t0), strict=True):
+        np.testing.assert_array_equal(np.asarray(a)[4:], np.asarray(b)[4:])
+    with np.testing.assert_raises(ValueError):
+        T.TransitionConfig(lateral_mode="exact")
