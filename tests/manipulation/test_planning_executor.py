@@ -1,11 +1,18 @@
 """The plan executor on scripted skill outcomes: success, failure and replanning, parallel
 branches, halting, condition checks (thesis section 5.3.1, Table 5.2)."""
 
+import importlib.util
+
 import pytest
 
 from bttamp import bt
 from bttamp.manipulation import knowledge as kb
 from bttamp.manipulation import planning as pl
+
+# The default engine's binary comes with up-lpg (see bttamp/manipulation/planning/_planner.py).
+needs_lpg = pytest.mark.skipif(
+    importlib.util.find_spec("up_lpg") is None, reason="up-lpg==0.1.3 is not installed"
+)
 
 
 class Script:
@@ -107,6 +114,7 @@ def test_success_runs_independent_actions_in_parallel(domain):
     )
 
 
+@needs_lpg
 def test_full_plan_success_and_counters(domain):
     cell, store = _world(1)
     script = Script()
@@ -123,6 +131,7 @@ def test_full_plan_success_and_counters(domain):
         assert ends[graph.items[a.target]].start >= ends[graph.items[a.source]].end
 
 
+@needs_lpg
 def test_one_failed_insertion_is_recovered_by_the_tree(domain):
     cell, store = _world(1)
     script = Script(failures={("Insert", "conn0"): 1})
@@ -132,6 +141,7 @@ def test_one_failed_insertion_is_recovered_by_the_tree(domain):
     assert len(inserts) == 2  # the Fallback's VisualServo + Insert branch
 
 
+@needs_lpg
 def test_failed_tree_halts_records_and_replans(domain):
     cell, store = _world(1)
     script = Script(failures={("Insert", "conn0"): 2})

@@ -1,12 +1,18 @@
 """PDDL domain, problem generation, temporal planning and POPF plans (thesis 5.3.1, 5.6.1)."""
 
 import functools
+import importlib.util
 import time
 
 import pytest
 
 from bttamp.manipulation import knowledge as kb
 from bttamp.manipulation import planning as pl
+
+# The default engine's binary comes with up-lpg (see bttamp/manipulation/planning/_planner.py).
+needs_lpg = pytest.mark.skipif(
+    importlib.util.find_spec("up_lpg") is None, reason="up-lpg==0.1.3 is not installed"
+)
 
 
 @functools.cache
@@ -84,6 +90,7 @@ def test_action_schemas_read_durative_conditions():
     )
 
 
+@needs_lpg
 @pytest.mark.parametrize("n_connectors", [1, 3, 6])
 def test_plans_for_1_3_6_connectors_are_valid(n_connectors, capsys):
     cell, domain, store = _setup(n_connectors)
