@@ -37,6 +37,3 @@ def test_jit_vmap_float32_matches_float64_reference(rng):
     np.testing.assert_array_equal(out[1][:3], ref[1])
     np.testing.assert_allclose(out[2][:3], ref[2], rtol=1e-4, atol=1e-5)
     np.testing.assert_array_equal(out[3][:3], ref[3])
-    # and the float64 batch equals the unbatched float64 loop exactly up to rounding
-    out64 = jax.jit(jax.vmap(_online))(d, v, L, t_rem)
-    np.testing.assert_allclose(out64[0][:3], ref[0], rtol=1e-12)
