@@ -1,6 +1,20 @@
 """bttamp.templates: reduced-order locomotion models (thesis §3.2.1, §3.3.1, §3.3.5, §4.2).
 
 Pure JAX, elementwise over broadcastable arrays, jit/vmap friendly; imports nothing else of bttamp.
+float32-safe for the online loop; the tests check float64 against scipy solve_ivp.
+
+Conventions (SI units throughout):
+- one PIPM axis is (delta, v): delta = CoM minus stance foot on that axis (m), v the CoM velocity;
+  omega = sqrt(g / h_apex) (1/s). Sagittal apex: delta = 0; lateral apex: v = 0.
+- partitions are per axis, in the nominal direction's frame: sagittal along the walking direction,
+  lateral positive toward the side of the stance foot the CoM is on, i.e. world
+  y = stance_sign(stance) * lateral (RIGHT stance: +1). Cell index = pos_index * n_vel + vel_index.
+- keyframes: Keyframe(sagittal cell, lateral cell, stance); flat index keyframe_index; actions
+  Action(sagittal target, lateral target, length class, width class); p_env = (-1, -1) for none.
+- ALIP footstep functions return foot minus CoM at touchdown (the thesis's p_foot in eq. 4.4-4.8
+  is CoM minus foot); 2D momenta are (L^x, L^y) about the contact; momentum_aligned gives the
+  (L^y, -L^x) pairing with the (x, y) position axes.
+- results that can fail carry a flag or an int32 result code (RECOVERABLE, ...), never NaN.
 
 PIPM (eq. 3.2), one horizontal axis as (delta = CoM - foot, v):
   pipm_omega, pipm_acceleration, pipm_flow, pipm_flow_3d, surface_height, orbital_energy,
