@@ -93,8 +93,9 @@ def state_from_labels(m, n, a_nominal):
 
 def _arc(s0, s1, c2):
     """Integral of |s| / (s^4 + 4 C^2)^(1/4) ds from s0 to s1 (one sign of s on the interval)."""
-    x = jnp.asarray(_GL_X, dtype=jnp.result_type(s0, float))
-    w = jnp.asarray(_GL_W, dtype=x.dtype)
+    lead = (1,) * jnp.ndim(s0)
+    x = jnp.asarray(_GL_X, dtype=jnp.result_type(s0, float)).reshape(lead + (-1,))
+    w = jnp.asarray(_GL_W, dtype=x.dtype).reshape(lead + (-1,))
     half = 0.5 * (s1 - s0)
     s = 0.5 * (s1 + s0)[..., None] + half[..., None] * x
     den = jnp.power(s**4 + 4.0 * c2[..., None], 0.25)

@@ -154,7 +154,7 @@ def state_from_coordinates(spec, pos, vel):
 
 
 def _index(edges, x):
-    inner = edges[1:-1]
+    inner = jnp.reshape(edges[1:-1], (1,) * x.ndim + (-1,))
     return jnp.sum(x[..., None] >= inner, axis=-1).astype(jnp.int32)
 
 

@@ -36,8 +36,10 @@ def segment_time(delta_a, delta_b, energy, omega):
     """
     dt = jnp.result_type(delta_a, delta_b, energy, float)
     delta_a, delta_b, energy = (jnp.asarray(x, dt) for x in (delta_a, delta_b, energy))
-    x = 0.5 * (jnp.asarray(_GL_X, dtype=dt) + 1.0)  # nodes on [0, 1]
-    w = 0.5 * jnp.asarray(_GL_W, dtype=dt)
+    delta_a, delta_b, energy = jnp.broadcast_arrays(delta_a, delta_b, energy)
+    lead = (1,) * delta_a.ndim
+    x = 0.5 * (jnp.asarray(_GL_X, dtype=dt).reshape(lead + (-1,)) + 1.0)  # nodes on [0, 1]
+    w = 0.5 * jnp.asarray(_GL_W, dtype=dt).reshape(lead + (-1,))
     span = (delta_b - delta_a)[..., None]
     d = delta_a[..., None] + span * 0.5 * (1.0 - jnp.cos(jnp.pi * x))
     jac = jnp.abs(span) * 0.5 * jnp.pi * jnp.sin(jnp.pi * x)

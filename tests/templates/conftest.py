@@ -1,4 +1,4 @@
-"""Template tests run in float64 (jax.enable_x64 scoped to each test, not global)."""
+"""Template tests run in float64 with rank promotion raising (both scoped to each test)."""
 
 import jax
 import numpy as np
@@ -7,7 +7,7 @@ import pytest
 
 @pytest.fixture(autouse=True)
 def _x64():
-    with jax.enable_x64(True):
+    with jax.enable_x64(True), jax.numpy_rank_promotion("raise"):
         yield
 
 

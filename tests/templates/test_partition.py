@@ -26,6 +26,8 @@ def _check(spec, d, v):
     own = T.cell_of(spec, cd, cv)
     pos, vel = T.coordinates(spec, d, v)
     p_lo, p_hi, v_lo, v_hi = T.cell_bounds(spec, cells)
+    lo_hi = [x[None, :] for x in (p_lo, p_hi, v_lo, v_hi)]
+    p_lo, p_hi, v_lo, v_hi = lo_hi
     inside = (
         (pos[:, None] >= p_lo)
         & (pos[:, None] < p_hi)
