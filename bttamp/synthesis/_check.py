@@ -46,6 +46,13 @@ def _bad_cycles(n_nodes, src, dst, keep, must_meet) -> np.ndarray | None:
     return None
 
 
+def _dedup(idx, size):
+    """Sorted distinct entries of an index array (a mask, not np.unique's hashing)."""
+    m = np.zeros(size, bool)
+    m[idx] = True
+    return np.flatnonzero(m)
+
+
 def _goals(goals, n):
     g = np.asarray(goals, bool).reshape(-1, n)
     return g if g.shape[0] else np.ones((1, n), bool)
@@ -78,8 +85,8 @@ def check_strategy(arena, env_goals, sys_goals, strategy: Strategy) -> dict:
     indptr, indices = arena.csr()
     n, g_n = arena.n, strategy.move.shape[0]
     je, js = _goals(env_goals, n), _goals(sys_goals, n)
-    edge_set = np.unique(np.repeat(np.arange(n), np.diff(indptr)) * n + indices)
-    start = np.unique(np.asarray(arena.init) * g_n + strategy.next_goal[0, arena.init])
+    edge_set = np.sort(np.repeat(np.arange(n), np.diff(indptr)) * n + indices)
+    start = _dedup(np.asarray(arena.init) * g_n + strategy.next_goal[0, arena.init], n * g_n)
     seen = np.zeros(n * g_n, bool)
     seen[start] = True
     frontier, src, dst = start, [], []
@@ -90,21 +97,25 @@ def check_strategy(arena, env_goals, sys_goals, strategy: Strategy) -> dict:
         if (u < 0).any():
             bad = v[sysm][u < 0][0]
             raise CheckError(f"system node {bad} reached but the strategy has no move there")
-        legal = np.isin(v[sysm] * n + u, edge_set)
+        want = v[sysm] * n + u
+        pos = np.minimum(np.searchsorted(edge_set, want), edge_set.size - 1)
+        legal = edge_set[pos] == want
         if not legal.all():
             raise CheckError(f"move {v[sysm][~legal][0]} -> {u[~legal][0]} is not an edge")
         ev, eg = v[~sysm], g[~sysm]
         deg = indptr[ev + 1] - indptr[ev]
-        eu = indices[np.concatenate([np.arange(indptr[a], indptr[a + 1]) for a in ev])] if (
-            ev.size
-        ) else np.zeros(0, np.int64)
+        eu = (
+            indices[np.concatenate([np.arange(indptr[a], indptr[a + 1]) for a in ev])]
+            if (ev.size)
+            else np.zeros(0, np.int64)
+        )
         s_from = np.concatenate([frontier[sysm], np.repeat(frontier[~sysm], deg)])
         nu = np.concatenate([u, eu])
         ng = np.concatenate([g[sysm], np.repeat(eg, deg)])
         s_to = nu * g_n + strategy.next_goal[ng, nu]
         src.append(s_from)
         dst.append(s_to)
-        new = np.unique(s_to[~seen[s_to]])
+        new = _dedup(s_to[~seen[s_to]], n * g_n)
         seen[new] = True
         frontier = new
     src, dst = np.concatenate(src), np.concatenate(dst)
@@ -229,7 +240,6 @@ def check_spec_strategy(compiled, strategy: Strategy) -> dict:
     spec = compiled.spec
     lows = {v.name: v.lo for v in spec.env_vars + spec.sys_vars}
     env_doms = [range(v.lo, v.hi + 1) for v in spec.env_vars]
-    g_n = strategy.move.shape[0]
     cur = lambda d: {(k, False): v for k, v in d.items()}
     nxt = lambda d: {(k, True): v for k, v in d.items()}
 
@@ -278,6 +288,8 @@ def check_spec_strategy(compiled, strategy: Strategy) -> dict:
             edges.append((me, visit(s2, g)))
     keys = list(states)
     n_p = len(keys)
+    if n_p == 0:  # no initial input allowed by env_init: vacuously winning
+        return {"product_nodes": 0, "product_edges": 0, "initial_inputs": n_init}
     node_val = [compiled.decode(s) for s, _ in keys]
     lv = lambda sec: np.array(
         [[bool(eval_scalar(f, cur(d), lows)) for d in node_val] for f in getattr(spec, sec)],

@@ -126,10 +126,16 @@ def compile_spec(spec: Spec) -> CompiledSpec:
     rho_s = _section(spec, "sys_trans", grids, lows, shape).reshape(n, n_x, n_y)
     rho_s &= rho_e[:, :, None]
     state_shape = cur + [1] * (ne + ns)
-    live = lambda sec: np.stack(
-        [np.broadcast_to(grid_eval(f, grids, lows), state_shape).reshape(n) for f in
-         getattr(spec, sec)]
-    ).reshape(-1, n) if getattr(spec, sec) else np.zeros((0, n), bool)
+    live = (
+        lambda sec: np.stack(
+            [
+                np.broadcast_to(grid_eval(f, grids, lows), state_shape).reshape(n)
+                for f in getattr(spec, sec)
+            ]
+        ).reshape(-1, n)
+        if getattr(spec, sec)
+        else np.zeros((0, n), bool)
+    )
     theta_e = _section(spec, "env_init", grids, lows, state_shape).reshape(n_x, n_y)[:, 0]
     theta_s = _section(spec, "sys_init", grids, lows, state_shape).reshape(n_x, n_y)
 
@@ -162,6 +168,13 @@ def compile_spec(spec: Spec) -> CompiledSpec:
     init_sys[init_x] = init_node + 1 + np.arange(init_x.size)
     pad = lambda g: np.concatenate([g, np.zeros((g.shape[0], n_nodes - n), bool)], axis=1)
     return CompiledSpec(
-        spec, arena, pad(live("env_liveness")), pad(live("sys_liveness")), n_x, n_y, sys_node,
-        init_node, init_sys
+        spec,
+        arena,
+        pad(live("env_liveness")),
+        pad(live("sys_liveness")),
+        n_x,
+        n_y,
+        sys_node,
+        init_node,
+        init_sys,
     )

@@ -92,8 +92,11 @@ class KeyframeGameConfig:
         if name not in VARIANTS:
             raise ValueError(f"unknown variant {name!r}; expected one of {VARIANTS}")
         base = {"restart_on_push": False, "fast_to_zero": False, "push_gap": 2}
-        base.update({"a": {"restart_on_push": True}, "b": {"fast_to_zero": True},
-                     "c": {"push_gap": 3}}.get(name, {}))
+        base.update(
+            {"a": {"restart_on_push": True}, "b": {"fast_to_zero": True}, "c": {"push_gap": 3}}.get(
+                name, {}
+            )
+        )
         base.update(kw)
         return cls(**base)
 
@@ -163,7 +166,7 @@ def random_feasibility(key, cfg: KeyframeGameConfig, keep: float = 0.7) -> np.nd
     Args:
       key: jax.random key.
       cfg: the game size.
-      keep: probability that a transition is feasible.
+      keep: probability that a transition is feasible (quantised to 1/256).
 
     Returns:
       (C, C, 2, C, C, 3, 3) bool, layout in the module docstring.
@@ -171,9 +174,13 @@ def random_feasibility(key, cfg: KeyframeGameConfig, keep: float = 0.7) -> np.nd
     import jax
 
     c = cfg.cells
-    out = np.empty((c, c, 2, c, c, 3, 3), dtype=bool)
-    for i, k in enumerate(jax.random.split(key, c)):  # chunks keep the uint32 draw small
-        out[i] = np.asarray(jax.random.bernoulli(k, keep, out.shape[1:]))
+    thresh = int(round(keep * 256))  # keep is quantised to 1/256
+    # the explicit jax key seeds a numpy stream: as reproducible, and no XLA compile per shape
+    rng = np.random.default_rng(np.asarray(jax.random.key_data(key)).ravel().tolist())
+    shape = (c, c, 2, c, c, 3, 3)
+    out = np.empty(shape, dtype=bool)
+    for i in range(c):  # chunks keep the uint8 draw small
+        out[i] = rng.integers(0, 256, shape[1:], dtype=np.uint8) < thresh
     return out
 
 
@@ -225,23 +232,25 @@ class KeyframeArena(AbstractArena):
         self.is_sys[: self.ns] = True
         self.is_sys[self.dead] = True
         wc, r, q = cfg.mem_shape
-        self.init = np.array([np.ravel_multi_index((cfg.init_keyframe, wc - 1, 0, q - 1),
-                                                   self.shape)])
+        self.init = np.array(
+            [np.ravel_multi_index((cfg.init_keyframe, wc - 1, 0, q - 1), self.shape)]
+        )
         # feasible widths per (foot, k cells, n cells, width): exists a length, velocity rule
         self.feasible = feasible
-        vel = velocity_rule(cfg)  # (C lat, C lat)
-        fw = feasible.any(axis=5)
-        fw &= vel[None, :, None, None, :, None]  # (C,C,2,C,C,3)
-        fw = fw.reshape(c2, 2, c2, 3).transpose(1, 0, 2, 3)  # (2, c2, c2, 3)
+        vel = velocity_rule(cfg)[None, :, None, None, :]  # (1, C lat, 1, 1, C lat)
+        fl = feasible.view(np.uint8)
+        by_w = [(fl[..., 0, w] | fl[..., 1, w] | fl[..., 2, w]).view(bool) & vel for w in range(3)]
+        # (C, C, 2, C, C) -> rows (cell, foot), packed along next cells, then (2, c2, words)
+        pk = lambda m: _pack(m.reshape(c2, 2, c2)).transpose(1, 0, 2)
         self.words = (c2 + 63) // 64
         packed = np.zeros((2, wc, wc, c2, self.words), np.uint64)
         if cfg.width_rule:
-            packed[:, RESTRICTED, RESTRICTED] = _pack(fw[..., SMALL])
-            packed[:, FREE, RESTRICTED] = _pack(fw[..., SMALL] | fw[..., LARGE])
-            packed[:, FREE, FREE] = _pack(fw[..., MEDIUM])
+            packed[:, RESTRICTED, RESTRICTED] = pk(by_w[SMALL])
+            packed[:, FREE, RESTRICTED] = pk(by_w[SMALL] | by_w[LARGE])
+            packed[:, FREE, FREE] = pk(by_w[MEDIUM])
         else:
-            packed[:, 0, 0] = _pack(fw.any(-1))
-        del fw
+            packed[:, 0, 0] = pk(by_w[0] | by_w[1] | by_w[2])
+        del by_w
         self.packed = packed  # (2, wc, wc2, c2, words)
         self.block_any = packed.any(axis=(-1, -2))
         self._env_tables()
@@ -264,8 +273,7 @@ class KeyframeArena(AbstractArena):
         """Flat sys node index; r beyond recovery_steps -> dead node."""
         k, wc, r, q = np.broadcast_arrays(k, wc, r, q)
         ok = r <= self.cfg.recovery_steps
-        idx = np.ravel_multi_index((k, wc, np.minimum(r, self.cfg.recovery_steps), q),
-                                   self.shape)
+        idx = np.ravel_multi_index((k, wc, np.minimum(r, self.cfg.recovery_steps), q), self.shape)
         return np.where(ok, idx, self.dead)
 
     def env_successors(self):
@@ -276,15 +284,23 @@ class KeyframeArena(AbstractArena):
         kk, wc, rr, qq = np.meshgrid(*[np.arange(s) for s in self.shape], indexing="ij")
         cell = kk // 2
         nopush = self._sys_index(kk, wc, self.r_nopush[cell, rr], self.q_nopush[qq])
-        f, w2, r2, p = np.meshgrid(np.arange(2), np.arange(self.shape[1]),
-                                   np.arange(self.shape[2]), np.arange(self.c2), indexing="ij")
+        f, w2, r2, p = np.meshgrid(
+            np.arange(2),
+            np.arange(self.shape[1]),
+            np.arange(self.shape[2]),
+            np.arange(self.c2),
+            indexing="ij",
+        )
         push = self._sys_index(p * 2 + f, w2, self.r_push[p, r2], 0)
         return nopush.reshape(-1), push
 
     # -- AbstractArena ---------------------------------------------------------------------------
     def _split(self, z):
-        return (z[: self.ns].reshape(self.shape), z[self.ns : 2 * self.ns].reshape(self.shape),
-                bool(z[self.dead]))
+        return (
+            z[: self.ns].reshape(self.shape),
+            z[self.ns : 2 * self.ns].reshape(self.shape),
+            bool(z[self.dead]),
+        )
 
     def cpre(self, z, rows=None):
         zs, ze, zd = self._split(np.asarray(z, bool))
@@ -326,8 +342,7 @@ class KeyframeArena(AbstractArena):
                 for w2 in range(n_wc):
                     if not self.block_any[f, wc, w2]:
                         continue
-                    blk = self.packed[f, wc, w2][sel]  # (rows, words)
-                    hit = (blk[:, None, :] & tp[w2][None]).any(-1)  # (rows, RQ)
+                    hit = _any_and(self.packed[f, wc, w2][sel], tp[w2])  # (rows, RQ)
                     acc = hit if acc is None else acc | hit
                 if acc is not None:
                     out[sel, f, wc] = acc
@@ -385,8 +400,14 @@ class KeyframeArena(AbstractArena):
                                 best_key[rows_, f, wc, r, q] = lv
                                 t = n_cell * 2 + (1 - f)
                                 best[rows_, f, wc, r, q] = self.ns + np.ravel_multi_index(
-                                    (t, np.full_like(t, w2), np.full_like(t, r),
-                                     np.full_like(t, q)), self.shape)
+                                    (
+                                        t,
+                                        np.full_like(t, w2),
+                                        np.full_like(t, r),
+                                        np.full_like(t, q),
+                                    ),
+                                    self.shape,
+                                )
         out = np.full(self.n, -1, dtype=np.int64)
         out[: self.ns] = best.reshape(-1)
         return out
@@ -409,8 +430,10 @@ class KeyframeArena(AbstractArena):
             src, ncell = np.concatenate(src_l), np.concatenate(n_l)
             t = ncell * 2 + (1 - f[src])
             rows.append(src)
-            cols.append(self.ns + np.ravel_multi_index((t, np.full_like(t, w2), rr[src], qq[src]),
-                                                       self.shape))
+            cols.append(
+                self.ns
+                + np.ravel_multi_index((t, np.full_like(t, w2), rr[src], qq[src]), self.shape)
+            )
         e_idx = np.arange(self.ns)
         rows.append(self.ns + e_idx)
         cols.append(nopush)
@@ -436,6 +459,18 @@ class KeyframeArena(AbstractArena):
         sys_goals = np.stack([pad(ss & (kk % 2 == f)) for f in (0, 1)])
         env_goals = pad(qq >= self.cfg.quiet_steps)[None]
         return env_goals, sys_goals
+
+
+def _any_and(blk: np.ndarray, tp: np.ndarray) -> np.ndarray:
+    """(rows, cols) bool: row i of packed `blk` (rows, words) meets column j of `tp` (cols, words).
+
+    A loop over words (skipping words empty in every column) keeps the temporaries at
+    (rows, cols); measured faster here than one broadcast `(blk[:, None] & tp).any(-1)`.
+    """
+    acc = np.zeros((blk.shape[0], tp.shape[0]), np.uint64)
+    for w in np.flatnonzero(tp.any(0)):
+        acc |= blk[:, w, None] & tp[None, :, w]
+    return acc != 0
 
 
 def _first_bit(words: np.ndarray) -> np.ndarray:

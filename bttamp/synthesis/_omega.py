@@ -21,8 +21,7 @@ from omega.symbolic import temporal as trl
 from bttamp.synthesis._expr import Const, Expr, Op, Table, Var
 from bttamp.synthesis._spec import Spec
 
-_TLA = {"eq": "=", "ne": "#", "lt": "<", "le": "<=", "gt": ">", "ge": ">=", "add": "+",
-        "sub": "-"}
+_TLA = {"eq": "=", "ne": "#", "lt": "<", "le": "<=", "gt": ">", "ge": ">=", "add": "+", "sub": "-"}
 
 
 def _term(e: Expr) -> str:
@@ -46,8 +45,9 @@ def _table_bdd(t: Table, aut, lows) -> object:
     # truth table over bits in level order (top first); out-of-domain values are False
     widths = [sum(1 for x in bits if x[2] == a) for a in range(len(t.vars))]
     tab = np.zeros([1 << w for w in widths], dtype=bool)
-    sl = tuple(slice(lows[v.name], lows[v.name] + s) for v, s in zip(t.vars, t.table.shape,
-                                                                        strict=True))
+    sl = tuple(
+        slice(lows[v.name], lows[v.name] + s) for v, s in zip(t.vars, t.table.shape, strict=True)
+    )
     tab[sl] = t.table
     # value index of a bit assignment, in level order
     n = len(bits)
