@@ -122,10 +122,15 @@ def cassie_leg_chain(model: mujoco.MjModel, site: str = "imu", contact: str = "h
         return chain
     tips = []
     key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
-    qpos = model.key_qpos[key] if key >= 0 else model.qpos0
-    for leg in range(2):  # order the two ends by x in the IMU frame at the home pose
-        q = jnp.asarray(qpos[chain.qpos_adr[leg]], jnp.float32)
-        ends = [leg_fk(chain._replace(tip=f("tip")[:, i]), leg, q)[0] for i in (0, 2)]
+    data = mujoco.MjData(model)
+    data.qpos[:] = model.key_qpos[key] if key >= 0 else model.qpos0
+    mujoco.mj_kinematics(model, data)
+    base = data.xmat[root].reshape(3, 3)
+    for leg, name in enumerate(LEGS):  # order the two ends by x in the pelvis frame at home
+        b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{name}-foot")
+        ends = [
+            base.T @ (data.xmat[b].reshape(3, 3) @ np.asarray(out["tip"][leg][i])) for i in (0, 2)
+        ]
         toe_first = bool(ends[0][0] > ends[1][0])
         i = (0 if toe_first else 2) if contact == "toe" else (2 if toe_first else 0)
         tips.append(f("tip")[leg, i])
