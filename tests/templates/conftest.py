@@ -14,6 +14,3 @@ def _x64():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20170601)
-
-
-OMEGA = float(np.sqrt(9.81 / 0.9))  # Cassie-like apex height 0.9 m

@@ -3,9 +3,10 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
-from conftest import OMEGA
 
 import bttamp.templates as T
+
+OMEGA = float(np.sqrt(9.81 / 0.9))  # Cassie-like apex height 0.9 m
 
 M, H = 32.0, 0.9
 

@@ -5,10 +5,11 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
-from conftest import OMEGA
 from scipy.integrate import solve_ivp
 
 import bttamp.templates as T
+
+OMEGA = float(np.sqrt(9.81 / 0.9))  # Cassie-like apex height 0.9 m
 
 CFG = T.TransitionConfig()
 GAIT = T.periodic_gait(OMEGA, 0.5, CFG.step_lengths[1], CFG.step_widths[1])

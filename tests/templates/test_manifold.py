@@ -2,10 +2,11 @@
 
 import jax
 import numpy as np
-from conftest import OMEGA
 from scipy.integrate import quad, solve_ivp
 
 import bttamp.templates as T
+
+OMEGA = float(np.sqrt(9.81 / 0.9))  # Cassie-like apex height 0.9 m
 
 
 def test_tangent_label_is_invariant_and_cotangent_is_orthogonal(rng):

@@ -4,10 +4,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import OMEGA
 from scipy.integrate import solve_ivp
 
 import bttamp.templates as T
+
+OMEGA = float(np.sqrt(9.81 / 0.9))  # Cassie-like apex height 0.9 m
 
 
 def _specs():

@@ -2,10 +2,11 @@
 
 import jax
 import numpy as np
-from conftest import OMEGA
 from scipy.integrate import solve_ivp
 
 import bttamp.templates as T
+
+OMEGA = float(np.sqrt(9.81 / 0.9))  # Cassie-like apex height 0.9 m
 
 TOL = dict(method="DOP853", rtol=1e-12, atol=1e-13)
 
