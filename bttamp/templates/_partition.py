@@ -115,7 +115,10 @@ def lateral_partition(omega, offset, pos_margin, vel_margin, n_pos=3, n_vel=4, s
     Position: n_pos cells of width pos_margin (m), the middle one centred on `offset`.
     Velocity: a 'zero' cell [-vel_margin/2, vel_margin/2), then n_vel - 1 cells of width
     vel_margin moving away from the stance foot; the lowest cell also holds every velocity toward
-    the foot. symmetric=True adds n_vel - 1 mirrored cells toward the foot (2 n_vel - 1 in all).
+    the foot. symmetric=True adds n_vel - 1 mirrored cells toward the foot (2 n_vel - 1 in all);
+    use it where pushes toward the stance leg matter (crossed-leg recovery): with the default,
+    such velocities fall in the 'zero' class. For steady walking to be a fixed point of T_SE,
+    take offset = periodic_gait(omega, v_apex, step_length, step_width).lateral_offset.
     """
     if n_pos < 1 or n_vel < 1:
         raise ValueError(f"n_pos >= 1 and n_vel >= 1 expected, got n_pos={n_pos}, n_vel={n_vel}")
