@@ -151,3 +151,17 @@ def test_jitted_lookup_matches_host(live12):
 def test_table_shape_is_checked():
     with pytest.raises(ValueError, match="TO-feasibility table.*shape"):
         synthesize_keyframe(KeyframeGameConfig(), np.ones((12, 12, 2, 12, 12, 3), bool))
+
+
+def test_indices_match_templates():
+    # the game's own index arithmetic is the templates' (issue 4) keyframe_index layout
+    templates = pytest.importorskip("bttamp.templates")
+    cfg = KeyframeGameConfig()
+    k = np.arange(cfg.n_keyframes)
+    kf = templates.keyframe_from_index(k, cfg.cells, cfg.cells)
+    c = cfg.cells
+    assert np.array_equal(np.asarray(kf[0]), k // 2 // c)
+    assert np.array_equal(np.asarray(kf[1]), k // 2 % c)
+    assert np.array_equal(np.asarray(kf[2]), k % 2)
+    assert templates.RIGHT == cfg.init_keyframe % 2 == 1
+    assert np.array_equal(np.asarray(templates.keyframe_index(kf, c, c)), k)
