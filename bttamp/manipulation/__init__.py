@@ -1,5 +1,7 @@
 """bttamp.manipulation: arm kinematics, control and skills for the UR10e assembly scene."""
 
+from bttamp.manipulation import _skills as _skills  # registers the skills
+from bttamp.manipulation import _skills_vision as _skills_vision  # registers VisualServo
 from bttamp.manipulation._arm_control import CompliantController, dls
 from bttamp.manipulation._compliance import (
     ComplianceGains,
@@ -9,20 +11,63 @@ from bttamp.manipulation._compliance import (
     wrench_to_object,
 )
 from bttamp.manipulation._fiducials import MarkerDetection, detect_markers
+from bttamp.manipulation._frames import FrameStore, T_to_pose7, pose_to_T
 from bttamp.manipulation._kinematics import ArmKinematics, IKResult, pose_error, se3
+from bttamp.manipulation._skill_base import (
+    SKILLS,
+    Skill,
+    SkillError,
+    make_host_tree,
+    skill_registry,
+)
+from bttamp.manipulation._trajectory import (
+    CartesianPath,
+    JointTrajectory,
+    cartesian_path,
+    joint_trajectory,
+    quintic,
+    quintic_duration,
+    reanchor,
+    trapezoid,
+    trapezoid_duration,
+)
+from bttamp.manipulation._world import ArmWorld, Motion, Stop, Track, WorldLimits, tick_until_done
 
 __all__ = [
+    "SKILLS",
     "ArmKinematics",
+    "ArmWorld",
+    "CartesianPath",
     "ComplianceGains",
     "CompliantController",
+    "FrameStore",
     "IKResult",
+    "JointTrajectory",
     "MarkerDetection",
+    "Motion",
+    "Skill",
+    "SkillError",
+    "Stop",
+    "T_to_pose7",
+    "Track",
+    "WorldLimits",
+    "cartesian_path",
     "compliance_twist",
     "detect_markers",
     "dls",
+    "joint_trajectory",
+    "make_host_tree",
     "payload_gravity_wrench",
     "pose_error",
     "pose_error6",
+    "pose_to_T",
+    "quintic",
+    "quintic_duration",
+    "reanchor",
     "se3",
+    "skill_registry",
+    "tick_until_done",
+    "trapezoid",
+    "trapezoid_duration",
     "wrench_to_object",
 ]

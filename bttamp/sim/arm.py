@@ -48,6 +48,8 @@ class ArmSceneConfig:
       task: include the module, studs, nuts, storage and plugs.
       timestep: s.
       tool_in_hand: None, or a tool name that starts locked on the flange.
+      blocks: free boxes ``(name, (hx, hy, hz) half-sizes m, (x, y) world position m, mass
+        kg)`` resting on the table (pick-and-place objects).
     """
 
     variants: tuple[tuple[str, int], ...] = tuple((c, 0) for c in ac.CATEGORIES)
@@ -55,6 +57,7 @@ class ArmSceneConfig:
     task: bool = True
     timestep: float = 0.002
     tool_in_hand: str | None = None
+    blocks: tuple = ()
 
     def __post_init__(self):
         for cat, i in self.variants:
@@ -93,6 +96,11 @@ def build_arm_spec(cfg: ArmSceneConfig | None = None) -> mujoco.MjSpec:
         _add_tools(spec, cfg)
     if cfg.task:
         _add_task(spec, cfg)
+    for name, half, (x, y), mass in cfg.blocks:
+        b = spec.worldbody.add_body(name=name, pos=[x, y, half[2]])
+        b.add_freejoint(name=name + "_free")
+        b.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half), mass=mass,
+                   rgba=[0.8, 0.3, 0.2, 1], friction=[1.0, 0.01, 0.001])  # fmt: skip
     return spec
 
 

@@ -32,12 +32,18 @@ def camera_matrix(model: mujoco.MjModel, camera: int, width: int, height: int) -
 
 
 class WristCamera:
-    """Renders the named camera. Args: model; camera name; width, height in px."""
+    """Renders the named camera. Args: model; camera name; width, height in px; ``fast``
+    turns shadows, reflections and the skybox off (about 6x faster on llvmpipe)."""
 
-    def __init__(self, model: mujoco.MjModel, camera: str, width: int = 320, height: int = 240):
+    def __init__(self, model: mujoco.MjModel, camera: str, width: int = 320, height: int = 240,
+                 fast: bool = False):  # fmt: skip
         self.model, self.camera = model, model.camera(camera).id
         self.width, self.height = width, height
         self._r = mujoco.Renderer(model, height, width)
+        if fast:
+            for f in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
+                      mujoco.mjtRndFlag.mjRND_SKYBOX):  # fmt: skip
+                self._r.scene.flags[f] = 0
         self.K = camera_matrix(model, self.camera, width, height)
 
     def capture(self, data: mujoco.MjData, depth: bool = True, seg: bool = True) -> Frames:
