@@ -1,5 +1,6 @@
 """bttamp.manipulation: arm kinematics, control and skills for the UR10e assembly scene."""
 
+from bttamp.manipulation import _jax_kinematics as jax_kinematics
 from bttamp.manipulation import _skills as _skills  # registers the skills
 from bttamp.manipulation import _skills_vision as _skills_vision  # registers VisualServo
 from bttamp.manipulation._arm_control import CompliantController, dls
@@ -55,6 +56,7 @@ __all__ = [
     "compliance_twist",
     "detect_markers",
     "dls",
+    "jax_kinematics",
     "joint_trajectory",
     "make_host_tree",
     "payload_gravity_wrench",
