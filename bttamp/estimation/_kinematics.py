@@ -13,14 +13,17 @@ is the point that stays put on the ground (heel-first in the held-stepping motio
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import functools
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 
 from bttamp.estimation._lie import skew
+
+if TYPE_CHECKING:  # mujoco is needed only to read a model, not to run the filter
+    import mujoco
 
 LEGS = ("left", "right")
 LEG_JOINTS = ("hip-roll", "hip-yaw", "hip-pitch", "knee", "shin", "tarsus", "foot")
@@ -41,9 +44,14 @@ class LegChain(NamedTuple):
 
 
 def _mat(quat):
-    m = np.zeros(9)
-    mujoco.mju_quat2Mat(m, np.asarray(quat, float))
-    return m.reshape(3, 3)
+    w, x, y, z = np.asarray(quat, float) / np.linalg.norm(quat)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 CONTACT_POINTS = ("toe", "center", "heel")
@@ -61,6 +69,8 @@ def cassie_leg_chain(model: mujoco.MjModel, site: str = "imu", contact: str = "h
       ValueError: a joint, body or the foot collision capsule is missing, or a leg does not
         hang from the IMU site's body.
     """
+    import mujoco
+
     if contact not in CONTACT_POINTS:
         raise ValueError(
             f"cassie_leg_chain: contact must be one of {CONTACT_POINTS}, got {contact!r}"
@@ -153,19 +163,27 @@ def leg_fk(chain: LegChain, leg: int, q):
     Returns:
       (h_p (3,) m, h_R (3, 3)): contact point and foot frame, both in the IMU frame.
     """
-    R = jnp.eye(3, dtype=q.dtype)
-    p = jnp.zeros(3, q.dtype)
-    for i in range(len(LEG_JOINTS)):
+
+    def body(c, x):
         # Body frame: parent * (offset, rot) * rotation about the hinge at its anchor.
-        p = p + R @ chain.pos[leg, i]
-        R = R @ chain.rot[leg, i]
-        Rj = _axis_angle(chain.axis[leg, i], q[i] - chain.ref[leg, i])
-        a = chain.anchor[leg, i]
-        p = p + R @ (a - Rj @ a)
-        R = R @ Rj
+        R, p = c
+        pos, rot, axis, a, angle = x
+        p = p + R @ pos
+        R = R @ rot
+        Rj = _axis_angle(axis, angle)
+        return (R @ Rj, p + R @ (a - Rj @ a)), None
+
+    xs = (chain.pos[leg], chain.rot[leg], chain.axis[leg], chain.anchor[leg], q - chain.ref[leg])
+    c0 = (jnp.eye(3, dtype=q.dtype), jnp.zeros(3, q.dtype))
+    (R, p), _ = jax.lax.scan(body, c0, xs)  # a scan keeps the compiled graph small
     p = p + R @ chain.tip[leg]
     Bt = chain.base_rot.T
     return Bt @ (p - chain.base_pos), Bt @ R
+
+
+def _fk_aux(chain, leg, q):
+    p, R = leg_fk(chain, leg, q)
+    return p, (p, R)
 
 
 def legs_kinematics(chain: LegChain, q, q_cov):
@@ -181,10 +199,11 @@ def legs_kinematics(chain: LegChain, q, q_cov):
     """
     pos, rot, jac = [], [], []
     for leg in range(2):
-        f = lambda qq, leg=leg: leg_fk(chain, leg, qq)[0]
-        pos.append(f(q[leg]))
-        rot.append(leg_fk(chain, leg, q[leg])[1])
-        jac.append(jax.jacfwd(f)(q[leg]))
+        fk = functools.partial(_fk_aux, chain, leg)
+        J, (p, R) = jax.jacfwd(fk, has_aux=True)(q[leg])  # one FK trace gives h_p, h_R and J_c
+        pos.append(p)
+        rot.append(R)
+        jac.append(J)
     J = jnp.stack(jac)
     cov = J @ q_cov @ jnp.swapaxes(J, -1, -2)
     return jnp.stack(pos), jnp.stack(rot), cov, J

@@ -18,6 +18,7 @@ augment slots whose foot touched down.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -63,6 +64,7 @@ def _dims(state_or_k):
     return k, 3 * k + 15
 
 
+@functools.partial(jax.jit, static_argnames="num_contacts")
 def riekf_init(R, v, p, bias, P_core, num_contacts: int = 2) -> RiekfState:
     """Initial state with no contact.
 

@@ -261,6 +261,19 @@ def _tilt_rotation(deg):
     ).as_matrix()
 
 
+@jax.jit
+def _baselines(inputs, jac, dq, R0, v0, p0, tau):
+    """IMU dead reckoning; kinematic velocity (rotated by the dead-reckoned R), raw and low-passed,
+    each dead-reckoned to a position. One compile for all of them."""
+    dr = dead_reckoning(R0, v0, p0, inputs.dt, inputs.gyro, inputs.accel)
+    v_raw = kinematic_velocity(dr.R, inputs.gyro, inputs.contact, inputs.foot_pos, jac, dq)
+    kin = []
+    for t in (jnp.zeros_like(tau), tau):
+        v = low_pass(v_raw, inputs.dt, t)
+        kin.append((v, integrate_position(p0, v, inputs.dt)))
+    return dr, kin
+
+
 def estimate(cfg: Config, log: ProprioLog) -> dict:
     """Runs every estimator on the log from the true state at its first sample.
 
@@ -291,17 +304,11 @@ def estimate(cfg: Config, log: ProprioLog) -> dict:
         s0 = riekf_init(f32(R_init), f32(v0), f32(p0), jnp.zeros(6), f32(_prior(cfg, std)))
         _, tr = run(noise, s0, inputs)
         out[name] = (np.asarray(tr.R), np.asarray(tr.C[:, 0]), np.asarray(tr.C[:, 1]))
-    dr = dead_reckoning(f32(R0), f32(v0), f32(p0), inputs.dt, inputs.gyro, inputs.accel)
-    out["imu_dead_reckoning"] = tuple(np.asarray(x) for x in dr)
     dq = finite_difference(f32(log.encoders), f32(log.dt))[1:]
-    v_raw = kinematic_velocity(dr.R, inputs.gyro, inputs.contact, inputs.foot_pos, jac, dq)
-    for name, tau in (("kinematic_raw", 0.0), ("kinematic_lowpass", fc.lowpass_tau)):
-        v = low_pass(v_raw, inputs.dt, tau)
-        out[name] = (
-            np.asarray(dr.R),
-            np.asarray(v),
-            np.asarray(integrate_position(f32(p0), v, inputs.dt)),
-        )
+    dr, kin = _baselines(inputs, jac, dq, f32(R0), f32(v0), f32(p0), f32(fc.lowpass_tau))
+    out["imu_dead_reckoning"] = tuple(np.asarray(x) for x in dr)
+    for name, (v, p) in zip(("kinematic_raw", "kinematic_lowpass"), kin, strict=True):
+        out[name] = (np.asarray(dr.R), np.asarray(v), np.asarray(p))
     if fc.qekf:
         for name, R_init, std in (
             ("qekf", R0, rot_std),
