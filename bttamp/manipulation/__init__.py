@@ -3,6 +3,7 @@
 from bttamp.manipulation import _jax_kinematics as jax_kinematics
 from bttamp.manipulation import _skills as _skills  # registers the skills
 from bttamp.manipulation import _skills_vision as _skills_vision  # registers VisualServo
+from bttamp.manipulation import _stomp as stomp
 from bttamp.manipulation._arm_control import CompliantController, dls
 from bttamp.manipulation._compliance import (
     ComplianceGains,
@@ -68,6 +69,7 @@ __all__ = [
     "reanchor",
     "se3",
     "skill_registry",
+    "stomp",
     "tick_until_done",
     "trapezoid",
     "trapezoid_duration",
