@@ -1,1 +1,61 @@
-"""bttamp.control."""
+"""Tracking controllers for Cassie: virtual-constraint PD, passivity-based, swing feet.
+
+Thesis §3.4.1 (Table 3.1, eq. 3.8-3.10) and §4.2-§4.3 (eq. 4.1-4.17).
+"""
+
+from bttamp.control._footstep import (
+    alip_footstep,
+    alip_lateral_momentum,
+    alip_predict,
+    alip_step_offset,
+    heuristic_footstep,
+)
+from bttamp.control._indices import CassieIndices, cassie_indices
+from bttamp.control._kinematics import CassieKinematics, cassie_kinematics
+from bttamp.control._outputs import (
+    OUTPUT_NAMES,
+    Outputs,
+    controlled_actuators,
+    controlled_dofs,
+    virtual_outputs,
+)
+from bttamp.control._reduced import ReducedModel, constraint_map, dof_partition, reduced_model
+from bttamp.control._swing import SwingReference, bezier, swing_reference
+from bttamp.control._walking import (
+    WalkCommand,
+    WalkingConfig,
+    WalkingController,
+    WalkingState,
+    foot_in_contact,
+    make_walking_controller,
+)
+
+__all__ = [
+    "OUTPUT_NAMES",
+    "CassieIndices",
+    "CassieKinematics",
+    "Outputs",
+    "ReducedModel",
+    "SwingReference",
+    "WalkCommand",
+    "WalkingConfig",
+    "WalkingController",
+    "WalkingState",
+    "alip_footstep",
+    "alip_lateral_momentum",
+    "alip_predict",
+    "alip_step_offset",
+    "bezier",
+    "cassie_indices",
+    "cassie_kinematics",
+    "constraint_map",
+    "controlled_actuators",
+    "controlled_dofs",
+    "dof_partition",
+    "foot_in_contact",
+    "heuristic_footstep",
+    "make_walking_controller",
+    "reduced_model",
+    "swing_reference",
+    "virtual_outputs",
+]

@@ -1,0 +1,343 @@
+"""Cassie walking controllers: {PD, passivity} x {ALIP, heuristic} footsteps.
+
+One tick: stance switching on contact, footstep target (ALIP eq. 4.2-4.6 or heuristic),
+swing Bezier, virtual-constraint outputs (Table 3.1, eq. 3.8), their errors (eq. 3.9)
+mapped to joint errors through the stance-constrained output Jacobian (the "inverse
+kinematics back to the joint frames" of §3.4.1), then either
+
+* ``pd``: ``tau = -K_P e - K_D de + Gbar_static`` (eq. 3.10 with static gravity
+  compensation through the reduced model), or
+* ``passivity``: ``tau = Mbar qdd_r + Gbar - K_P e - (Cbar + K_D) de`` (eq. 4.17 with
+  ``Bbar`` the gear diagonal),
+
+motor torque ``u = tau / gear`` clipped to the motor limits (saturation counted).
+The stance foot motor gets zero torque.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Literal, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from mujoco import mjx
+
+from bttamp.control._footstep import alip_footstep, heuristic_footstep
+from bttamp.control._indices import CassieIndices, cassie_indices
+from bttamp.control._kinematics import CassieKinematics, cassie_kinematics
+from bttamp.control._outputs import (
+    controlled_actuators,
+    leg_polar,
+    virtual_outputs,
+    yaw_rotation,
+)
+from bttamp.control._reduced import constraint_map, dof_partition, reduced_model
+from bttamp.control._swing import swing_reference
+
+
+@dataclasses.dataclass(frozen=True)
+class WalkingConfig:
+    """Walking controller parameters (SI units; gains in joint space, eq. 3.8 order).
+
+    Gains act on the 9 controlled joints: stance hip roll, yaw, pitch, knee, swing hip
+    roll, yaw, pitch, knee, foot (N m/rad and N m s/rad).
+    """
+
+    law: Literal["pd", "passivity"] = "pd"
+    footstep: Literal["alip", "heuristic"] = "alip"
+    step_period: float = 0.35  # T, s
+    step_width: float = 0.26  # W, lateral foot distance, m
+    first_step_fraction: float = 0.5  # the first step (from standing) lasts this many T
+    com_height: float = 0.85  # ALIP h, m
+    stance_leg_length: float = 0.88  # hip point to foot point, m
+    torso_pitch: float = 0.0  # desired pelvis pitch, rad (+ nose down)
+    swing_clearance: float = 0.09  # swing apex height, m
+    touchdown_depth: float = 0.02  # swing curve ends this far below the ground, m
+    touchdown_phase: float = 0.55  # earliest phase at which contact ends the step
+    max_phase: float = 1.25  # the step ends here even without contact
+    contact_height: float = 0.004  # lowest capsule point below this is contact, m
+    heuristic_gain: float = 0.15  # velocity feedback of the heuristic footstep, s
+    max_step: float = 0.65  # max sagittal footstep offset from the stance foot, m
+    min_width: float = 0.06  # min lateral footstep offset from the stance foot, m
+    max_width: float = 0.55  # max lateral footstep offset from the stance foot, m
+    kp: tuple[float, ...] = (400.0, 150.0, 400.0, 500.0, 400.0, 100.0, 400.0, 300.0, 40.0)
+    kd: tuple[float, ...] = (20.0, 8.0, 20.0, 15.0, 15.0, 4.0, 15.0, 10.0, 1.5)
+    ik_damping: float = 1e-6  # Tikhonov term of the output-to-joint map
+
+    def __post_init__(self):
+        if self.law not in ("pd", "passivity"):
+            raise ValueError(f"WalkingConfig.law must be 'pd' or 'passivity', got {self.law!r}")
+        if self.footstep not in ("alip", "heuristic"):
+            raise ValueError(
+                f"WalkingConfig.footstep must be 'alip' or 'heuristic', got {self.footstep!r}"
+            )
+        for key in ("kp", "kd"):
+            if len(getattr(self, key)) != 9:
+                raise ValueError(f"WalkingConfig.{key} needs 9 gains (eq. 3.8 order)")
+        if self.step_period <= 0 or self.com_height <= 0:
+            raise ValueError("WalkingConfig.step_period and com_height must be > 0")
+
+
+class WalkCommand(NamedTuple):
+    """High-level command."""
+
+    velocity: jax.Array  # (2,) desired CoM velocity (x, y) in the heading frame, m/s
+    heading: jax.Array  # () desired heading (yaw), rad
+
+
+class WalkingState(NamedTuple):
+    """Controller state carried across ticks."""
+
+    time: jax.Array  # () controller time, s
+    stance: jax.Array  # () int32, 0 left / 1 right
+    t_step: jax.Array  # () time since the current step began, s
+    duration: jax.Array  # () planned duration of the current step, s
+    step_count: jax.Array  # () int32
+    swing_start: jax.Array  # (3,) lift-off point of the swing foot, m
+    target: jax.Array  # (3,) current footstep target of the swing foot, m
+    td_pos: jax.Array  # (3,) foot point at the last touch-down, m
+    td_target: jax.Array  # (3,) footstep target at the last touch-down, m
+    mbar_prev: jax.Array  # (9, 9) reduced inertia at the previous tick (for Cbar)
+    sat_count: jax.Array  # (nu,) int32 ticks each motor spent saturated
+    torque: jax.Array  # (nu,) last motor torque command, N m (motor side)
+    outputs: jax.Array  # (9,) virtual-constraint outputs at the last tick (eq. 3.8)
+    outputs_des: jax.Array  # (9,) their desired values
+
+
+class WalkingController(NamedTuple):
+    """``init(data) -> state`` and ``step(state, data, command) -> (ctrl, state)``."""
+
+    init: Callable[[mjx.Data], WalkingState]
+    step: Callable[[WalkingState, mjx.Data, WalkCommand], tuple[jax.Array, WalkingState]]
+    indices: CassieIndices
+
+
+_TORSO_SLOTS = jnp.array([True, False, True, False, False, False, False, False, False])
+
+
+def _wrap(a):
+    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
+
+
+def foot_in_contact(idx: CassieIndices, kin: CassieKinematics, height: float) -> jax.Array:
+    """(2,) bool: the lowest point of each foot capsule is within ``height`` of z = 0."""
+    half = 0.08  # capsule half-length of the menagerie foot, m
+    low = kin.foot_pos[:, 2] - idx.foot_radius - half * jnp.abs(kin.foot_axis[:, 2])
+    return low < height
+
+
+def make_walking_controller(
+    model: mujoco.MjModel, mx: mjx.Model, config: WalkingConfig, dt: float
+) -> WalkingController:
+    """Builds the walking controller closed over the MJX model.
+
+    Args:
+      model: the C model (index tables are read from it on the host).
+      mx: ``mjx.put_model(model)``.
+      config: controller parameters.
+      dt: control period, s.
+    """
+    idx = cassie_indices(model)
+    perms = jnp.asarray(dof_partition(idx))
+    kp, kd = jnp.asarray(config.kp), jnp.asarray(config.kd)
+    gear = jnp.asarray(idx.gear)
+    lo, hi = jnp.asarray(idx.ctrl_range[:, 0]), jnp.asarray(idx.ctrl_range[:, 1])
+    body_mass = jnp.asarray(model.body_mass)
+    cfg = config
+
+    def init(data: mjx.Data, stance: int = 1) -> WalkingState:
+        kin = cassie_kinematics(idx, data)
+        sw = 1 - stance
+        z3 = jnp.zeros(3)
+        return WalkingState(
+            time=jnp.zeros(()),
+            stance=jnp.asarray(stance, jnp.int32),
+            t_step=jnp.zeros(()),
+            duration=jnp.asarray(cfg.first_step_fraction * cfg.step_period),
+            step_count=jnp.zeros((), jnp.int32),
+            swing_start=kin.foot_pos[sw],
+            target=kin.foot_pos[sw],
+            td_pos=z3,
+            td_target=z3,
+            mbar_prev=jnp.zeros((9, 9)),
+            sat_count=jnp.zeros(model.nu, jnp.int32),
+            torque=jnp.zeros(model.nu),
+            outputs=jnp.zeros(9),
+            outputs_des=jnp.zeros(9),
+        )
+
+    def switch(state: WalkingState, kin: CassieKinematics) -> WalkingState:
+        contact = foot_in_contact(idx, kin, cfg.contact_height)
+        s = state.t_step / state.duration
+        sw = 1 - state.stance
+        done = ((s >= cfg.touchdown_phase) & contact[sw]) | (s >= cfg.max_phase)
+        return WalkingState(
+            time=state.time,
+            stance=jnp.where(done, sw, state.stance),
+            t_step=jnp.where(done, 0.0, state.t_step),
+            duration=jnp.where(done, cfg.step_period, state.duration),
+            step_count=state.step_count + done,
+            swing_start=jnp.where(done, kin.foot_pos[state.stance], state.swing_start),
+            target=state.target,
+            td_pos=jnp.where(done, kin.foot_pos[sw], state.td_pos),
+            td_target=jnp.where(done, state.target, state.td_target),
+            mbar_prev=jnp.where(done, jnp.zeros((9, 9)), state.mbar_prev),
+            sat_count=state.sat_count,
+            torque=state.torque,
+            outputs=state.outputs,
+            outputs_des=state.outputs_des,
+        )
+
+    def footstep(state, kin, command):
+        st = state.stance
+        psi = command.heading
+        hr = yaw_rotation(psi)
+        p_st = kin.foot_pos[st]
+        com_rel = (hr.T @ (kin.com - p_st))[:2]
+        vel = (hr.T @ kin.com_vel)[:2]
+        t_left = jnp.maximum(state.duration - state.t_step, 0.0)
+        next_sign = jnp.where(st == 0, 1.0, -1.0)  # next stance is the current swing leg
+        if cfg.footstep == "alip":
+            rel = kin.com - p_st
+            ang = kin.ang_mom_com + idx.mass * jnp.cross(rel, kin.com_vel)
+            step = alip_footstep(
+                com_rel,
+                (hr.T @ ang)[:2],
+                t_left,
+                command.velocity,
+                next_sign,
+                cfg.step_period,
+                cfg.step_width,
+                idx.mass,
+                cfg.com_height,
+            )
+        else:
+            step = heuristic_footstep(
+                com_rel,
+                vel,
+                t_left,
+                command.velocity,
+                next_sign,
+                cfg.step_period,
+                cfg.step_width,
+                cfg.heuristic_gain,
+            )
+        lat_lo = jnp.where(next_sign > 0, -cfg.max_width, cfg.min_width)
+        lat_hi = jnp.where(next_sign > 0, -cfg.min_width, cfg.max_width)
+        step = jnp.stack(
+            [
+                jnp.clip(step[0], -cfg.max_step, cfg.max_step),
+                jnp.clip(step[1], lat_lo, lat_hi),
+            ]
+        )
+        world = p_st[:2] + (hr[:2, :2] @ step)
+        return jnp.concatenate([world, jnp.array([idx.foot_radius])])
+
+    def desired_outputs(state, kin, data, command, target):
+        st, sw = state.stance, 1 - state.stance
+        psi = command.heading
+        hr = yaw_rotation(psi).T
+        rot = kin.pelvis_rot
+        psi_p = jnp.arctan2(rot[1, 0], rot[0, 0])
+        qadr = jnp.asarray(idx.motor_qpos)
+        s = state.t_step / state.duration
+        ref = swing_reference(
+            state.swing_start,
+            target,
+            s,
+            state.duration,
+            cfg.swing_clearance,
+            cfg.touchdown_depth,
+        )
+        r_d = hr @ (ref.pos - kin.hip_pos[sw])
+        v_hip = kin.hip_jacp[sw] @ data.qvel
+        pol, pol_rate = leg_polar(r_d, (hr @ (ref.vel - v_hip))[:, None])
+        _, pol_acc = leg_polar(r_d, (hr @ ref.acc)[:, None])
+        q_yaw_st = data.qpos[qadr[st, 1]]
+        y_d = jnp.stack(
+            [
+                0.0,
+                q_yaw_st + _wrap(psi_p - psi),
+                cfg.torso_pitch,
+                cfg.stance_leg_length,
+                pol[0],
+                jnp.clip(_wrap(psi - psi_p), -0.35, 0.35),
+                pol[1],
+                pol[2],
+                0.0,
+            ]
+        )
+        z = jnp.zeros(())
+        dy_d = jnp.stack([z, z, z, z, pol_rate[0, 0], z, pol_rate[1, 0], pol_rate[2, 0], z])
+        ddy_d = jnp.stack([z, z, z, z, pol_acc[0, 0], z, pol_acc[1, 0], pol_acc[2, 0], z])
+        return y_d, dy_d, ddy_d
+
+    def step(state: WalkingState, data: mjx.Data, command: WalkCommand):
+        kin = cassie_kinematics(idx, data)
+        state = switch(state, kin)
+        st = state.stance
+        perm = perms[st]
+        target = footstep(state, kin, command)
+        out = virtual_outputs(idx, kin, data.qpos, st, command.heading)
+        y_d, dy_d, ddy_d = desired_outputs(state, kin, data, command, target)
+        e = out.y - y_d  # eq. 3.9
+        e = e.at[1].set(_wrap(e[1])).at[5].set(_wrap(e[5]))
+        tmap = constraint_map(idx, kin, data, st, perm)
+        jy = out.jac @ tmap  # (9, 9) output Jacobian on the stance manifold
+        # Output rates: the torso from the pelvis rate (IMU), the legs from the motor
+        # velocities through the rigid map (spring oscillations kept out of the D term).
+        rate_full = out.jac @ data.qvel
+        rate_motor = jy @ data.qvel[perm[:9]]
+        de = jnp.where(_TORSO_SLOTS, rate_full, rate_motor) - dy_d
+        jtj = jy.T @ jy + cfg.ik_damping * jnp.eye(9)
+        solve = lambda v: jnp.linalg.solve(jtj, jy.T @ v)  # noqa: E731
+        e_q, de_q = solve(e), solve(de)
+        mass_matrix = mjx.full_m(mx, data)
+        if cfg.law == "pd":
+            red = reduced_model(
+                idx, kin, data, mass_matrix, st, perm, body_mass, flat=True, ankle_locked=True
+            )
+            tau = -kp * e_q - kd * de_q + red.gbar_static  # eq. 3.10 + gravity
+        else:
+            red = reduced_model(idx, kin, data, mass_matrix, st, perm, body_mass)
+            qdd_r = solve(ddy_d)
+            cbar = jnp.where(
+                jnp.any(state.mbar_prev != 0), 0.5 * (red.mbar - state.mbar_prev) / dt, 0.0
+            )
+            tau = red.mbar @ qdd_r + red.gbar - kp * e_q - (cbar @ de_q + kd * de_q)  # eq. 4.17
+        acts = controlled_actuators(idx, st)
+        raw = jnp.zeros(model.nu).at[acts].set(tau / gear[acts])
+        ctrl = jnp.clip(raw, lo, hi)
+        sat = (raw < lo) | (raw > hi)
+        new = state._replace(
+            time=state.time + dt,
+            t_step=state.t_step + dt,
+            target=target,
+            mbar_prev=red.mbar,
+            sat_count=state.sat_count + sat,
+            torque=ctrl,
+            outputs=out.y,
+            outputs_des=y_d,
+        )
+        return ctrl, new
+
+    return WalkingController(init=init, step=step, indices=idx)
+
+
+def motor_names(model: mujoco.MjModel) -> list[str]:
+    """Actuator names in ctrl order."""
+    return [model.actuator(i).name for i in range(model.nu)]
+
+
+__all__ = [
+    "WalkCommand",
+    "WalkingConfig",
+    "WalkingController",
+    "WalkingState",
+    "foot_in_contact",
+    "make_walking_controller",
+    "motor_names",
+]

@@ -1,0 +1,97 @@
+"""Virtual-constraint outputs (Table 3.1, eq. 3.8): Jacobians against finite differences."""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from bttamp.control import cassie_indices, cassie_kinematics, controlled_dofs, virtual_outputs
+from bttamp.control._kinematics import centroidal_momentum, point_jacobian
+from bttamp.sim.cassie_model import build_model
+
+pytestmark = pytest.mark.timeout(300)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    model = build_model()
+    idx = cassie_indices(model)
+
+    @jax.jit
+    def outputs(d, stance, psi):
+        kin = cassie_kinematics(idx, d)
+        return virtual_outputs(idx, kin, d.qpos, stance, psi)
+
+    return model, idx, outputs
+
+
+def _random_state(model, rng):
+    d = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, d, model.key("home").id)
+    d.qpos[3:7] = d.qpos[3:7] + 0.1 * rng.standard_normal(4)
+    d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
+    d.qpos[7:] += 0.1 * rng.standard_normal(model.nq - 7)
+    d.qvel[:] = rng.standard_normal(model.nv)
+    mujoco.mj_forward(model, d)
+    return d
+
+
+def _at(model, d, qpos):
+    e = mujoco.MjData(model)
+    e.qpos[:], e.qvel[:] = qpos, d.qvel
+    mujoco.mj_forward(model, e)
+    return mjx.put_data(model, e)
+
+
+@pytest.mark.parametrize("stance", [0, 1])
+def test_output_jacobian_matches_central_differences(setup, stance):
+    model, idx, outputs = setup
+    rng = np.random.default_rng(stance)
+    for _ in range(3):
+        d = _random_state(model, rng)
+        psi = rng.uniform(-0.5, 0.5)
+        out = outputs(mjx.put_data(model, d), stance, psi)
+        v = rng.standard_normal(model.nv)
+        eps = 1e-3
+        ys = []
+        for sign in (1.0, -1.0):
+            q = d.qpos.copy()
+            mujoco.mj_integratePos(model, q, sign * v, eps)
+            ys.append(np.asarray(outputs(_at(model, d, q), stance, psi).y))
+        fd = (ys[0] - ys[1]) / (2 * eps)
+        np.testing.assert_allclose(np.asarray(out.jac) @ v, fd, rtol=2e-2, atol=2e-3)
+
+
+def test_output_order_pairs_with_controlled_motors(setup):
+    """Eq. 3.8: stance hip yaw and swing hip yaw outputs are the joints of slots 1 and 5."""
+    model, idx, outputs = setup
+    d = _random_state(model, np.random.default_rng(3))
+    for stance in (0, 1):
+        out = outputs(mjx.put_data(model, d), stance, 0.0)
+        dofs = np.asarray(controlled_dofs(idx, stance))
+        jac = np.asarray(out.jac)
+        assert jac[1, dofs[1]] == 1.0 and jac[5, dofs[5]] == 1.0
+        yaw = model.jnt_qposadr[model.dof_jntid[dofs[[1, 5]]]]
+        np.testing.assert_allclose(np.asarray(out.y)[[1, 5]], d.qpos[yaw], atol=1e-6)
+
+
+def test_kinematics_match_c_mujoco(setup):
+    """Point Jacobians vs mj_jac; centroidal momentum vs mj_subtreeVel."""
+    model, idx, _ = setup
+    d = _random_state(model, np.random.default_rng(4))
+    mujoco.mj_subtreeVel(model, d)
+    dx = mjx.put_data(model, d)
+    body = idx.foot_body[1]
+    point = d.xpos[body] + np.array([0.01, 0.02, -0.03])
+    jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jac(model, d, jp, jr, point, body)
+    ours = point_jacobian(idx, dx, body, jnp.asarray(point))
+    np.testing.assert_allclose(np.asarray(ours[0]), jp, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(ours[1]), jr, atol=1e-5)
+    lin, ang = centroidal_momentum(dx)
+    np.testing.assert_allclose(np.asarray(ang), d.subtree_angmom[1], rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(
+        np.asarray(lin) / idx.mass, d.subtree_linvel[1], rtol=1e-4, atol=1e-5
+    )
