@@ -65,17 +65,26 @@ def test_gravity_wrench_compensates_a_rotated_payload():
     np.testing.assert_allclose(tared + payload_gravity_wrench(m_, com, R), 0, atol=1e-12)
 
 
+def _tool_qpos(kin, q):
+    """Free-joint qpos (7,) of a tool locked at the coupling site at joints q."""
+    T = kin.fk(q)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, T[:3, :3].ravel())
+    return np.r_[T[:3, 3], quat]
+
+
 def test_compliant_controller_holds_10N_on_the_table_within_10_percent():
-    sc = make_arm_scene(ArmSceneConfig(tool_in_hand=K.DRIVER))
+    sc = make_arm_scene(ArmSceneConfig(tool_in_hand=K.DRIVER, task=False))  # table, rack, tools
     m, d, kin = sc.model, sc.home_data(), ArmKinematics()
     T_tcp = tcp_offset(sc, d, K.DRIVER, K.DRIVER_TCP)
     R, p0 = np.diag([1.0, -1.0, -1.0]), np.array([0.45, 0.3, 0.01])  # 1 cm above the table
     r = kin.ik(se3(p0, R) @ np.linalg.inv(T_tcp), K.HOME_Q)
     assert r.ok, r.reason
-    q0 = d.qpos[sc.arm_qpos].copy()
-    for i in range(750):
-        s = min(1.0, (i + 1) / 600)
-        mech.servo(sc, d, q0 + (10 * s**3 - 15 * s**4 + 6 * s**5) * (r.q - q0))
+    d.qpos[sc.arm_qpos] = r.q  # start over the table (the skills' tests cover the approach)
+    d.qpos[m.jnt_qposadr[m.joint(K.DRIVER + "_free").id] :][:7] = _tool_qpos(kin, r.q)
+    mujoco.mj_forward(m, d)
+    for _ in range(100):
+        mech.servo(sc, d, r.q)
         mujoco.mj_step(m, d)
     # z is force controlled (kp_x = 0), the other axes hold position
     gains = ComplianceGains(kp_x=np.array([5, 5, 0, 5, 5, 5.0]), kd_x=np.zeros(6),
@@ -85,10 +94,10 @@ def test_compliant_controller_holds_10N_on_the_table_within_10_percent():
     lam_d = np.array([0, 0, -10.0, 0, 0, 0])  # push down with 10 N
     sock = m.body(K.SOCKET_BODY).id
     forces = []
-    for k in range(2000):
+    for k in range(1200):
         ctl.step(d, se3(p0, R), lam_d, m.opt.timestep)
         mujoco.mj_step(m, d)
-        if k >= 1500:
+        if k >= 900:
             forces.append(contact_normal_force(m, d, sock))  # independent of the F/T sensor
     assert abs(np.mean(forces) - 10.0) < 1.0
     assert np.std(forces) < 0.5
