@@ -237,11 +237,11 @@ def _builtin(name: str):
     return None
 
 
-def _make_branch(node: FlatNode, fn: Callable) -> Callable:
-    """The ``lax.switch`` branch of a leaf: read ports, call ``fn``, write outputs if ticked."""
+def _make_outputs(node: FlatNode, fn: Callable) -> Callable:
+    """``outputs(bb, param, ctx) -> (status, {blackboard key: value})`` of a leaf node."""
     ports = _leaf_inputs(node)
 
-    def branch(bb, param, ctx, ticked):
+    def outputs(bb, param, ctx):
         inputs = {}
         for name, how, detail, port in ports:
             if how == "key" and port.reads:
@@ -251,45 +251,44 @@ def _make_branch(node: FlatNode, fn: Callable) -> Callable:
             elif how == "static":
                 inputs[name] = detail
         result = fn(inputs, ctx)
-        status, outputs = result if isinstance(result, tuple) else (result, {})
-        bb = dict(bb)
-        for name, value in outputs.items():
+        status, out = result if isinstance(result, tuple) else (result, {})
+        writes = {}
+        for name, value in out.items():
             match = [p for p in ports if p[0] == name and p[3].writes]
             if not match:
-                raise TypeError(
-                    f"{node.where}: leaf wrote {name!r}, which is not one of its output ports"
-                )
+                raise TypeError(f"{node.where}: leaf wrote {name!r}, which is not one of its output ports")
             key = match[0][2]
             old = bb[key]
             new = jnp.asarray(value, old.dtype)
             if new.shape != old.shape:
-                raise TypeError(
-                    f"{node.where}: output {name!r} -> {key!r} has shape {new.shape}, blackboard {old.shape}"
-                )
-            bb[key] = jnp.where(ticked, new, old)
-        return jnp.asarray(status, I32), bb
+                raise TypeError(f"{node.where}: output {name!r} -> {key!r} has shape {new.shape}, blackboard {old.shape}")
+            writes[key] = new
+        return jnp.asarray(status, I32), writes
 
-    return branch
+    return outputs
 
 
 def _make_condition(cond) -> Callable:
-    ops = {
-        "==": jnp.equal,
-        "!=": jnp.not_equal,
-        "<": jnp.less,
-        "<=": jnp.less_equal,
-        ">": jnp.greater,
-        ">=": jnp.greater_equal,
-    }
+    """``outputs`` of a Precondition test: SUCCESS when it holds, else FAILURE."""
+    ops = {"==": jnp.equal, "!=": jnp.not_equal, "<": jnp.less, "<=": jnp.less_equal, ">": jnp.greater, ">=": jnp.greater_equal}
+
+    def outputs(bb, param, ctx):
+        x = bb[cond.key]
+        ok = (x.astype(bool) != cond.negate) if cond.op is None else ops[cond.op](x.astype(jnp.float32), cond.value)
+        return jnp.where(ok, SUCCESS, FAILURE).astype(I32), {}
+
+    return outputs
+
+
+def _gated(outputs: Callable) -> Callable:
+    """The ``lax.switch`` branch: ``(bb, param, ctx, ticked) -> (status, bb)``, writing only if ticked."""
 
     def branch(bb, param, ctx, ticked):
-        x = bb[cond.key]
-        ok = (
-            (x.astype(bool) != cond.negate)
-            if cond.op is None
-            else ops[cond.op](x.astype(jnp.float32), cond.value)
-        )
-        return jnp.where(ok, SUCCESS, FAILURE).astype(I32), bb
+        status, writes = outputs(bb, param, ctx)
+        bb = dict(bb)
+        for key, new in writes.items():
+            bb[key] = jnp.where(ticked, new, bb[key])
+        return status, bb
 
     return branch
 
@@ -325,6 +324,7 @@ class CompiledTree:
                 self.schema.setdefault(k, typ)
         self._branch_index: dict[tuple, int] = {}
         self.branches: list[Callable] = []
+        self.outputs: list[Callable] = []
         self.branch_nodes: list[FlatNode] = []
         for t in everything:
             for n in t.nodes:
@@ -358,6 +358,10 @@ class CompiledTree:
             )
         if static and (len(self.trees) != 1 or self.templates):
             raise ValueError("static=True compiles exactly one tree and no slot templates")
+        if static:
+            from bttamp.bt._fast import StaticTick
+
+            self._static = StaticTick(self, self.trees[0])
 
     # ---------------------------------------------------------------- build side
     def _add_branch(self, n: FlatNode, leaves: Mapping[str, Callable]) -> None:
@@ -365,21 +369,22 @@ class CompiledTree:
         if key in self._branch_index:
             return
         if n.kind == M.PRECONDITION:
-            fn = _make_condition(n.params["cond"])
+            out = _make_condition(n.params["cond"])
         else:
             impl = _builtin(n.type) or leaves.get(n.type)
             if impl is None:
                 raise ValueError(
                     f"{n.where}: no JAX leaf given for node type {n.type!r}; leaves: {sorted(leaves)}"
                 )
-            fn = _make_branch(n, impl)
+            out = _make_outputs(n, impl)
         for name, how, detail, port in _leaf_inputs(n) if n.model.is_leaf else ():
             if how == "key" and not port.type.jax_ok and port.type.name != "any":
                 raise TypeError(
                     f"{n.where}, port {name!r}: blackboard key {detail!r} is a {port.type}; the JAX blackboard holds numbers"
                 )
         self._branch_index[key] = len(self.branches)
-        self.branches.append(fn)
+        self.outputs.append(out)
+        self.branches.append(_gated(out))
         self.branch_nodes.append(n)
 
     def _branch_of(self, n: FlatNode) -> int:
@@ -473,40 +478,31 @@ class CompiledTree:
         )
 
     # ---------------------------------------------------------------- the tick
-    def tick(
-        self, state: BTState, blackboard: Mapping[str, Any], time
-    ) -> tuple[jax.Array, BTState, dict]:
+    def tick(self, state: BTState, blackboard: Mapping[str, Any], time) -> tuple[jax.Array, BTState, dict]:
         """One tick at simulated ``time`` (s): ``(root status () int32, state, blackboard)``."""
         time = jnp.asarray(time, jnp.float32)
-        tab = T.NodeTable(*(np.asarray(a) for a in self.tables[0])) if self.static else state.table
         bb = dict(blackboard)
-        if self.static:
-            carry, ys, ev = self._walk_static(tab, state, bb, time)
-        else:
-            carry, ys, ev = self._walk_scan(tab, state, bb, time)
-        _, bb, errors = carry
         n = self.num_nodes
-        ticked = jnp.zeros((n,), bool).at[ev.first].set(ys.ticked, mode="drop")
-        t0 = state.t0.at[ev.first].set(ys.t0, mode="drop")
-        ret = jnp.zeros((n,), I32).at[ev.final].set(ys.ret, mode="drop")
-        mem = state.mem.at[ev.final].set(ys.mem, mode="drop")
+        if self.static:
+            tab = self.tables[0]
+            ticked, ret, mem, t0, errors, bb = self._static.tick(state, bb, time)
+        else:
+            tab = state.table
+            (_, bb, errors), ys, ev = self._walk_scan(tab, state, bb, time)
+            ticked = jnp.zeros((n,), bool).at[ev.first].set(ys.ticked, mode="drop")
+            t0 = state.t0.at[ev.first].set(ys.t0, mode="drop")
+            ret = jnp.zeros((n,), I32).at[ev.final].set(ys.ret, mode="drop")
+            mem = state.mem.at[ev.final].set(ys.mem, mode="drop")
         # The RUNNING nodes under a Parallel that completed this tick (rows p+1 .. p+size-1).
-        done = ((jnp.asarray(tab.kind) == M.PARALLEL) & ticked & (ret != RUNNING)).astype(I32)
+        kind = jnp.asarray(tab.kind)
+        done = ((kind == M.PARALLEL) & ticked & (ret != RUNNING)).astype(I32)
         rows = jnp.arange(n)
-        cover = (
-            jnp.zeros((n + 1,), I32)
-            .at[rows + 1]
-            .add(done)
-            .at[rows + jnp.asarray(tab.size)]
-            .add(-done)
-        )
+        cover = jnp.zeros((n + 1,), I32).at[rows + 1].add(done).at[rows + jnp.asarray(tab.size)].add(-done)
         orphan = jnp.cumsum(cover)[:n] > 0
         running = ticked & (ret == RUNNING)
         halted = (state.live & ~ticked) | (running & orphan)
-        mem = jnp.where(halted & _in(jnp.asarray(tab.kind), M.RESET_ON_HALT), 0, mem)
-        new = state._replace(
-            mem=mem, t0=t0, live=running & ~orphan, status=ret, halted=halted, errors=errors
-        )
+        mem = jnp.where(halted & _in(kind, M.RESET_ON_HALT), 0, mem)
+        new = state._replace(mem=mem, t0=t0, live=running & ~orphan, status=ret, halted=halted, errors=errors)
         return ret[0], new, bb
 
     def _stack0(self):
@@ -535,87 +531,10 @@ class CompiledTree:
         carry, ys = jax.lax.scan(body, init, xs, unroll=self.unroll)
         return carry, ys, _EvIdx(tab.ev_first, tab.ev_final)
 
-    def _walk_static(self, tab, state, bb, time):
-        f0 = self._stack0()
-        carry = ([_Frame(*(a[d] for a in f0)) for d in range(self.max_depth + 1)], bb, state.errors)
-        carry[0][0] = carry[0][0]._replace(kind=M.SUBTREE)
-        fns = {
-            T.EV_LEAF: self._ev_leaf,
-            T.EV_ENTER: self._ev_enter,
-            T.EV_EXIT: self._ev_exit,
-            T.EV_ENTER_COND: self._ev_enter_cond,
-        }
-        outs, first, final = [], [], []
-        for i in range(len(tab.ev_node)):
-            code = int(tab.ev_code[i])
-            if code == T.EV_NOP:
-                continue
-            r = int(tab.ev_node[i])
-            x = _Event(
-                code,
-                r,
-                int(tab.kind[r]),
-                int(tab.depth[r]),
-                int(tab.pos[r]),
-                int(tab.nchild[r]),
-                int(tab.branch[r]),
-                jnp.asarray(tab.param[r]),
-                state.mem[r],
-                state.t0[r],
-                state.live[r],
-            )
-            carry, y = fns[code](carry, x, time=time)
-            outs.append(y)
-            first.append(int(tab.ev_first[i]))
-            final.append(int(tab.ev_final[i]))
-        ys = _Out(*(jnp.stack([jnp.asarray(v) for v in col]) for col in zip(*outs, strict=True)))
-        return carry, ys, _EvIdx(np.array(first, np.int32), np.array(final, np.int32))
-
     # ---------------------------------------------------------------- events
     @staticmethod
     def _ticked(par: _Frame, x: _Event):
         return par.ticked & par.going & (x.pos >= par.start)
-
-    def _ev_leaf(self, carry, x, time):
-        stack, bb, err = carry
-        par = _get(stack, x.depth - 1)
-        ticked = self._ticked(par, x)
-        first = ~x.live
-        t0 = jnp.where(ticked & first, time, x.t0)
-        ctx = LeafContext(time, time - t0, first, jnp.asarray(x.node, I32))
-        status, bb = _dispatch(x.branch, self.branches, bb, x.param, ctx, ticked)
-        bad_cond = ticked & (x.kind == M.CONDITION) & (status == RUNNING)
-        bad = ticked & ~((status == RUNNING) | (status == SUCCESS) | (status == FAILURE))
-        err = err | jnp.where(bad_cond, 1, 0) | jnp.where(bad, 2, 0)
-        status = jnp.where(ticked, jnp.where(bad_cond | bad, FAILURE, status), IDLE).astype(I32)
-        stack = _set(stack, x.depth - 1, _report(par, x.pos, ticked, status))
-        return (stack, bb, err), _Out(ticked, status, jnp.asarray(x.mem, I32), t0)
-
-    def _ev_enter(self, carry, x, time, cond=True):
-        stack, bb, err = carry
-        par = _get(stack, x.depth - 1)
-        ticked = self._ticked(par, x)
-        t0 = jnp.where(ticked & ~x.live, time, x.t0)
-        stack = _set(stack, x.depth, _enter_frame(x, ticked, t0, time, cond))
-        return (stack, bb, err), _Out(ticked, jnp.zeros((), I32), jnp.asarray(x.mem, I32), t0)
-
-    def _ev_enter_cond(self, carry, x, time):
-        stack, bb, err = carry
-        par = _get(stack, x.depth - 1)
-        ctx = LeafContext(time, jnp.zeros(()), jnp.asarray(True), jnp.asarray(x.node, I32))
-        status, _ = _dispatch(x.branch, self.branches, bb, x.param, ctx, jnp.asarray(False))
-        del par
-        return self._ev_enter(carry, x, time, cond=status == SUCCESS)
-
-    def _ev_exit(self, carry, x, time):
-        stack, bb, err = carry
-        f = _get(stack, x.depth)
-        par = _get(stack, x.depth - 1)
-        status, mem = _finish_any(x.kind, f, jnp.asarray(x.mem, I32), x.param)
-        status = jnp.where(f.ticked, status, IDLE).astype(I32)
-        mem = jnp.where(f.ticked, mem, x.mem).astype(I32)
-        stack = _set(stack, x.depth - 1, _report(par, x.pos, f.ticked, status))
-        return (stack, bb, err), _Out(f.ticked, status, mem, jnp.asarray(x.t0, jnp.float32))
 
     def _event(self, carry, x, time):
         """Any event with traced code and kind (the ``lax.scan`` body): every case is
@@ -775,8 +694,9 @@ def compile(  # noqa: A001 - bt.compile, as the brief's API reads
       num_nodes, num_events: table size (default: the largest tree's); give them to make
         trees lowered later with ``CompiledTree.lower`` share the compiled tick.
       max_depth: deepest tree the engine's stack must hold (default: the given trees').
-      static: unroll the tick for this one tree (the table becomes compile-time
-        constants: fastest, but no slots and one compile per tree shape).
+      static: compile this one tree into the level-by-level tick (``_fast.py``): the
+        fastest for a fixed tree; no slots, one compile per tree, and no leaf may read a
+        key an earlier leaf writes in the same tick (checked here).
       unroll: ``lax.scan`` unroll factor of the dynamic tick.
 
     Returns:

@@ -1,0 +1,143 @@
+"""JAX tick throughput: robot-ticks per second at batch 1, 1k and 65k, and (with --mjx)
+the cost of one batched tick as a fraction of one batched MJX Cassie step.
+
+Trees of 10, 100 and 1000 nodes with mixed composites (``bt_common.mixed_tree``). Modes:
+
+- ``static``: the table is compile-time constants (``bt.compile(..., static=True)``), one
+  tree for the whole batch: the fast path for a fixed tree;
+- ``shared``: the data-driven tick, one table for the batch (``bt.batch_in_axes(True)``):
+  slots can be filled at run time;
+- ``batched``: the data-driven tick, one table per robot (mixed trees in one batch).
+
+Each timed call is ``jit(scan(vmap(tick)))`` over ``--ticks`` ticks; the best of 3 calls.
+Targets (issue 3): a 100-node tree at 65k robots under 1 us per robot-tick on this CPU;
+on the GPU under 5% of one batched MJX Cassie step.
+
+  ./venv-run python benchmarks/bt_jax.py                       # CPU
+  python benchmarks/bt_jax.py --mjx --max-work 1e12            # GPU (see scripts/gpu_wheels.sh)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import sys
+import time
+
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_enable_concurrency_optimized_scheduler=false")
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+from bt_common import PATTERN, built  # noqa: E402
+
+from bttamp import bt  # noqa: E402
+
+_PATTERN = jnp.asarray(PATTERN, jnp.int32)
+
+
+def bench_leaf(inputs, ctx):
+    return _PATTERN[(7 * inputs["step"] + 3 * inputs["id"]) % 5]
+
+
+def _best(fn, *args, reps=3):
+    jax.block_until_ready(fn(*args))  # compile and warm up
+    times = []
+    for _ in range(reps):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def time_tick(tree: bt.Tree, mode: str, batch: int, ticks: int) -> tuple[float, float]:
+    """(seconds per batched tick, compile+first-call seconds)."""
+    compiled = bt.compile(tree, {"Bench": bench_leaf}, static=mode == "static")
+    bb = {"step": jnp.zeros((batch,), jnp.int32)}
+    one = compiled.init({"step": jnp.int32(0)})
+    state = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch, *x.shape)), one)
+    axes = bt.batch_in_axes(shared_table=mode != "batched")
+    if mode != "batched":
+        state = state._replace(table=one.table)
+    tick = jax.vmap(compiled.tick, in_axes=(axes, 0, None), out_axes=(0, axes, 0))
+
+    @jax.jit
+    def run(state, bb):
+        def body(carry, t):
+            state, bb = carry
+            root, state, bb = tick(state, {"step": bb["step"] + 1}, t * 0.01)
+            return (state, bb), root[0]
+
+        return jax.lax.scan(body, (state, bb), jnp.arange(ticks, dtype=jnp.float32))
+
+    start = time.perf_counter()
+    jax.block_until_ready(run(state, bb))
+    first = time.perf_counter() - start
+    return _best(run, state, bb) / ticks, first
+
+
+def time_mjx_step(batch: int, steps: int) -> float:
+    """Seconds per batched ``mjx.step`` of Cassie (bttamp.sim's MJX model), same batch."""
+    import mujoco
+    from mujoco import mjx
+
+    from bttamp.sim.cassie import CassieEnv, CassieEnvConfig
+
+    env = CassieEnv(CassieEnvConfig())
+    data = mujoco.MjData(env.mj_model)
+    mujoco.mj_resetDataKeyframe(env.mj_model, data, 0)
+    d0 = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch, *x.shape)), mjx.put_data(env.mj_model, data))
+    sys_ = env.sys
+
+    @jax.jit
+    def roll(d):
+        step = jax.vmap(lambda d: mjx.step(sys_, d))
+        return jax.lax.scan(lambda d, _: (step(d), None), d, None, length=steps)[0]
+
+    return _best(roll, d0) / steps
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 1000])
+    p.add_argument("--batches", type=int, nargs="+", default=[1, 1024, 65536])
+    p.add_argument("--modes", nargs="+", default=["static", "shared", "batched"])
+    p.add_argument("--ticks", type=int, default=20, help="ticks per timed call")
+    p.add_argument("--max-work", type=float, default=2e7, help="skip runs with batch x nodes above this")
+    p.add_argument("--mjx", action="store_true", help="also time one batched MJX Cassie step")
+    p.add_argument("--out", default="results/benchmarks/bt_jax.json")
+    args = p.parse_args()
+    device = jax.devices()[0].device_kind
+    print(f"device: {device} ({jax.default_backend()}); jax {jax.__version__}")
+    mjx_time = {}
+    if args.mjx:
+        for b in args.batches:
+            mjx_time[b] = time_mjx_step(b, steps=10)
+            print(f"MJX Cassie step, batch {b}: {mjx_time[b] * 1e3:.3f} ms", flush=True)
+    head = f"{'nodes':>6} {'mode':>8} {'batch':>7} {'ms/tick':>9} {'robot-ticks/s':>14} {'us/robot-tick':>14} {'compile s':>10}"
+    print(head + (f" {'tick/MJX step':>14}" if args.mjx else ""))
+    rows = []
+    for n in args.sizes:
+        tree = built(n)
+        for mode in args.modes:
+            for b in args.batches:
+                if b * n > args.max_work:
+                    print(f"{n:>6} {mode:>8} {b:>7} {'skipped (batch x nodes > --max-work)':>40}")
+                    continue
+                sec, first = time_tick(tree, mode, b, args.ticks)
+                row = {"nodes": n, "mode": mode, "batch": b, "s_per_tick": sec, "robot_ticks_per_s": b / sec, "compile_s": first}
+                line = f"{n:>6} {mode:>8} {b:>7} {sec * 1e3:>9.3f} {b / sec:>14,.0f} {sec / b * 1e6:>14.4f} {first:>10.1f}"
+                if b in mjx_time:
+                    row["fraction_of_mjx_step"] = sec / mjx_time[b]
+                    line += f" {sec / mjx_time[b]:>14.2%}"
+                rows.append(row)
+                print(line, flush=True)
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"device": device, "args": vars(args), "mjx_step_s": mjx_time, "rows": rows}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
