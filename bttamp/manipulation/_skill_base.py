@@ -17,7 +17,15 @@ from __future__ import annotations
 from bttamp import bt
 from bttamp.bt import FAILURE, RUNNING, SUCCESS
 
-__all__ = ["SKILLS", "Skill", "SkillError", "make_host_tree", "register", "skill_registry"]
+__all__ = [
+    "SKILLS",
+    "PathCollision",
+    "Skill",
+    "SkillError",
+    "make_host_tree",
+    "register",
+    "skill_registry",
+]
 
 REASON = bt.Output("reason", bt.Str, "{reason}", "why the skill failed ('' on success)")
 SKILLS: dict[str, type[Skill]] = {}
@@ -25,6 +33,10 @@ SKILLS: dict[str, type[Skill]] = {}
 
 class SkillError(Exception):
     """An expected failure of a skill; its message is the stated reason."""
+
+
+class PathCollision(SkillError):
+    """A planned path collides (a planner may try another path)."""
 
 
 def register(cls):

@@ -27,7 +27,7 @@ from bttamp import bt
 from bttamp.manipulation._arm_control import CompliantController
 from bttamp.manipulation._compliance import ComplianceGains, pose_error6
 from bttamp.manipulation._frames import pose_to_T
-from bttamp.manipulation._skill_base import Skill, SkillError, register
+from bttamp.manipulation._skill_base import PathCollision, Skill, SkillError, register
 from bttamp.manipulation._trajectory import cartesian_path, joint_trajectory, reanchor
 from bttamp.manipulation._world import Motion, Track, retime
 from bttamp.sim import arm_constants as K
@@ -42,6 +42,7 @@ _TARGET = (
     _I("tcp", _S, "auto", "'auto' (tool in hand), 'coupling' or a site of the tool"),
 )
 _LINE_TOL = 1e-3  # m, differential-IK residual allowed along a straight line
+_PLANNER = _I("planner", _S, "auto", "'line', 'stomp', or 'auto' (STOMP when the line collides)")
 
 
 def goal_pose(world, target: str, offset: str) -> np.ndarray:
@@ -49,14 +50,36 @@ def goal_pose(world, target: str, offset: str) -> np.ndarray:
     return T if offset in ("none", "") else T @ world.frames.local(offset)
 
 
-def line_motion(world, T_goal, tcp: str, v: float, w: float, allow=()) -> Track:
+def line_motion(world, T_goal, tcp: str, v: float, w: float, allow=(), planner="line") -> Track:
     """Plans a straight TCP line from the current pose to ``T_goal``: IK at the goal (reports
     unreachable), the line by differential IK (reports leaving the workspace or the joint
-    limits), a collision check (reports the pair); returns the ``Track`` motion."""
+    limits), a collision check (reports the pair); returns the ``Track`` motion.
+
+    ``planner``: "line" (only the line), "stomp" (a collision-free joint path to the IK goal)
+    or "auto" (the line, and STOMP when the line collides or leaves the workspace)."""
     T_tcp = world.tcp_offset(tcp)
     ik = world.kin.ik(T_goal @ np.linalg.inv(T_tcp), world.q_cmd)
     if not ik.ok:
         raise SkillError(ik.reason)
+    if planner == "stomp":
+        return stomp_motion(world, ik.q, allow)
+    try:
+        return _line(world, T_goal, T_tcp, tcp, v, w, allow)
+    except SkillError as e:
+        if planner != "auto":
+            raise
+        world.note("planner", f"straight line rejected ({e}); planning with STOMP")
+        return stomp_motion(world, ik.q, allow)
+
+
+def stomp_motion(world, q_goal, allow=()) -> Track:
+    from bttamp.manipulation._motion_plan import plan_joint_path
+
+    times, qs = plan_joint_path(world, q_goal, allow)
+    return Track(times, qs, world.time)
+
+
+def _line(world, T_goal, T_tcp, tcp, v, w, allow):
     # plans start at the servo reference, so the reference never jumps
     path = cartesian_path(world.tcp_pose(tcp, True), T_goal, v, w, 4 * v, 4 * w)
     qs, (dp, da) = world.cartesian_to_joint(path.poses, T_tcp, world.q_cmd)
@@ -78,6 +101,7 @@ class JointMove(Skill):
         _I("v_max", _F, 1.0, "rad/s per joint"),
         _I("a_max", _F, 2.0, "rad/s^2 per joint"),
         _I("profile", _S, "trapezoid", "'trapezoid' or 'quintic'"),
+        _PLANNER,
     )
 
     def run(self):
@@ -88,20 +112,31 @@ class JointMove(Skill):
         v = np.minimum(self.get("v_max"), w.qd_limit)
         traj = joint_trajectory(w.q_cmd, q1, v, self.get("a_max"), self.get("profile"))
         times = np.linspace(0.0, traj.duration, max(2, int(traj.duration / 0.004) + 1))
-        yield from self.motion(Track(times, traj.sample(times)[0], w.time).checked(w))
+        planner = self.get("planner")
+        if planner == "stomp":
+            m = stomp_motion(w, q1)
+        else:
+            try:
+                m = Track(times, traj.sample(times)[0], w.time).checked(w)
+            except PathCollision as e:
+                if planner != "auto":
+                    raise
+                w.note(self.node.path, f"straight joint path rejected ({e}); planning with STOMP")
+                m = stomp_motion(w, q1)
+        yield from self.motion(m)
 
 
 @register
 class CartesianMove(Skill):
     NAME = "CartesianMove"
     DESCRIPTION = "IK planning and tracking of a straight line to a pose in SE(3) (Table 5.1)"
-    PORTS = (*_TARGET, _I("v_max", _F, 0.25, "m/s"), _I("w_max", _F, 1.0, "rad/s"))
+    PORTS = (*_TARGET, _I("v_max", _F, 0.25, "m/s"), _I("w_max", _F, 1.0, "rad/s"), _PLANNER)
 
     def run(self):
         w = self.world
         T = goal_pose(w, self.get("target"), self.get("offset"))
         yield from self.motion(line_motion(w, T, self.get("tcp"), self.get("v_max"),
-                                           self.get("w_max")))  # fmt: skip
+                                           self.get("w_max"), planner=self.get("planner")))  # fmt: skip
 
 
 class Compliant(Motion):

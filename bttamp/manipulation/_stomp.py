@@ -18,6 +18,7 @@ one ``lax.scan``; ``jax.vmap`` over start/goal pairs or PRNG keys batches proble
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -36,6 +37,7 @@ __all__ = [
     "sphere_centres",
     "state_cost",
     "stomp",
+    "stomp_batch",
 ]
 
 
@@ -50,7 +52,26 @@ class ArmSpheres(NamedTuple):
 
     centre: jax.Array
     radius: jax.Array
-    frame: np.ndarray
+    frame: jax.Array
+
+    def padded(self, capacity: int) -> ArmSpheres:
+        """Padded to ``capacity`` spheres (far above the scene, radius 0: zero cost), so that
+        problems of different sizes share one compiled ``stomp_batch``."""
+        n = self.centre.shape[0]
+        if n > capacity:
+            raise ValueError(f"{n} arm spheres exceed the capacity {capacity}")
+        pad = capacity - n
+        far = jnp.tile(jnp.asarray([[0.0, 0.0, 1e3]], self.centre.dtype), (pad, 1))
+        return ArmSpheres(jnp.concatenate([self.centre, far]),
+                          jnp.concatenate([self.radius, jnp.zeros(pad, self.radius.dtype)]),
+                          jnp.concatenate([jnp.asarray(self.frame), -jnp.ones(pad, jnp.int32)]))  # fmt: skip
+
+    def extended(self, centre, radius, frame: int) -> ArmSpheres:
+        """With more spheres (centres (k, 3) in the frame of joint ``frame``), e.g. a tool."""
+        c = jnp.concatenate([self.centre, jnp.asarray(centre, self.centre.dtype)])
+        r = jnp.concatenate([self.radius, jnp.asarray(radius, self.radius.dtype)])
+        f = jnp.concatenate([jnp.asarray(self.frame), jnp.full(len(radius), frame, jnp.int32)])
+        return ArmSpheres(c, r, f)
 
 
 class Obstacles(NamedTuple):
@@ -63,14 +84,27 @@ class Obstacles(NamedTuple):
     box_h: jax.Array
     floor: float = 0.0
 
+    def padded(self, spheres: int, boxes: int) -> Obstacles:
+        """Padded with far-away, zero-size obstacles to fixed capacities (one compile)."""
+
+        def pad(x, n, fill):
+            x = jnp.asarray(x, jnp.float32)
+            if x.shape[0] > n:
+                raise ValueError(f"{x.shape[0]} obstacles exceed the capacity {n}")
+            return jnp.concatenate([x, jnp.full((n - x.shape[0], *x.shape[1:]), fill, x.dtype)])
+
+        return Obstacles(pad(self.sphere_c, spheres, -1e3), pad(self.sphere_r, spheres, 0.0),
+                         pad(self.box_c, boxes, -1e3), pad(self.box_h, boxes, 0.0),
+                         jnp.asarray(self.floor, jnp.float32))  # fmt: skip
+
 
 class StompConfig(NamedTuple):
     """STOMP settings: waypoints, samples per iteration, iterations, noise std (rad),
     sensitivity h, safety distance (m), joint-limit weight."""
 
     n_points: int = 30
-    n_samples: int = 16
-    iters: int = 60
+    n_samples: int = 10
+    iters: int = 40
     noise: float = 0.3
     h: float = 10.0
     safety: float = 0.03
@@ -126,7 +160,8 @@ def arm_spheres(model: mujoco.MjModel, site: str, dtype=jnp.float32) -> ArmSpher
             cs.append(c @ F[:3, :3].T + F[:3, 3])
             rs += [r] * len(c)
             fs += [frame] * len(c)
-    return ArmSpheres(jnp.asarray(np.concatenate(cs), dtype), jnp.asarray(rs, dtype), np.array(fs))
+    return ArmSpheres(jnp.asarray(np.concatenate(cs), dtype), jnp.asarray(rs, dtype),
+                      jnp.asarray(fs, jnp.int32))  # fmt: skip
 
 
 def _frames(chain: Chain, q):
@@ -200,7 +235,7 @@ def stomp(chain: Chain, spheres: ArmSpheres, obs: Obstacles, q_start, q_goal, ke
     L, M = (jnp.asarray(x, q_start.dtype) for x in _smoothing(n))
     s = jnp.linspace(0.0, 1.0, n + 2, dtype=q_start.dtype)[1:-1, None]
     theta0 = q_start + s * (q_goal - q_start)
-    floor_skip = jnp.asarray(spheres.frame < 1)  # base and shoulder: mounted on the table
+    floor_skip = spheres.frame < 1  # base and shoulder: mounted on the table
     cost = jax.vmap(jax.vmap(lambda q: state_cost(chain, spheres, obs, cfg, q, floor_skip)))
 
     def iteration(carry, key):
@@ -228,5 +263,12 @@ def path_cost(chain, spheres, obs, cfg, traj, upsample: int = 4):
     s = jnp.linspace(0.0, 1.0, upsample, endpoint=False, dtype=traj.dtype)[None, :, None]
     dense = (traj[:-1, None] + s * (traj[1:] - traj[:-1])[:, None]).reshape(-1, traj.shape[1])
     dense = jnp.concatenate([dense, traj[-1:]])
-    skip = jnp.asarray(spheres.frame < 1)
+    skip = spheres.frame < 1
     return jax.vmap(lambda q: state_cost(chain, spheres, obs, cfg, q, skip))(dense)
+
+
+@functools.partial(jax.jit, static_argnames="cfg")
+def stomp_batch(chain, spheres, obs, q_start, q_goal, keys, cfg: StompConfig):
+    """``stomp`` vmapped over PRNG ``keys`` (restarts), every input an argument: problems of
+    equal (padded) shapes reuse one compilation. Returns (trajs (R, n+2, nq), hist (R, iters))."""
+    return jax.vmap(lambda k: stomp(chain, spheres, obs, q_start, q_goal, k, cfg))(keys)

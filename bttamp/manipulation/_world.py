@@ -95,7 +95,7 @@ class Track(Motion):
     def checked(self, world, allow=()) -> Track:
         """Raises ``SkillError`` naming the first colliding pair along the waypoints; restarts
         the clock (planning takes no simulated time)."""
-        from bttamp.manipulation._skill_base import SkillError
+        from bttamp.manipulation._skill_base import PathCollision
 
         idx = np.unique(
             np.r_[np.arange(0, len(self.qs), max(1, len(self.qs) // 40)), -1 % len(self.qs)]
@@ -103,7 +103,7 @@ class Track(Motion):
         hits = world.collisions(self.qs[idx], allow)
         if hits:
             i, a, b, pen = hits[0]
-            raise SkillError(f"path collides: {a} with {b} ({pen * 1e3:.1f} mm) at waypoint {i}")
+            raise PathCollision(f"path collides: {a} with {b} ({pen * 1e3:.1f} mm) at waypoint {i}")
         self.t0 = world.time
         return self
 

@@ -8,6 +8,7 @@ import pytest
 
 from bttamp.manipulation import jax_kinematics as jk
 from bttamp.manipulation import stomp as st
+from bttamp.manipulation._motion_plan import CAPACITY
 from bttamp.sim import arm_constants as K
 from bttamp.sim.arm import ArmSceneConfig, build_arm_spec
 
@@ -46,12 +47,14 @@ def test_stomp_avoids_an_obstacle_that_the_straight_line_hits():
     assert _mujoco_hits(model, line, obstacle) > 10  # the straight line sweeps through it
 
     chain = jk.chain_from_model(model, K.COUPLING_SITE)
-    spheres = st.arm_spheres(model, K.COUPLING_SITE)
+    cap = CAPACITY  # the skills' capacities: this compile is shared with them
+    spheres = st.arm_spheres(model, K.COUPLING_SITE).padded(cap["arm_spheres"])
     f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
     obs = st.Obstacles(f32([centre]), f32([radius]), f32(np.zeros((0, 3))), f32(np.zeros((0, 3))))
+    obs = obs.padded(cap["spheres"], cap["boxes"])
     cfg = st.StompConfig()
-    solve = jax.jit(jax.vmap(lambda k: st.stomp(chain, spheres, obs, f32(q_a), f32(q_b), k, cfg)))
-    trajs, hist = solve(jax.random.split(jax.random.key(0), 2))  # a batch of two problems
+    keys = jax.random.split(jax.random.key(0), 2)  # a batch of two restarts
+    trajs, hist = st.stomp_batch(chain, spheres, obs, f32(q_a), f32(q_b), keys, cfg)
     for traj, h in zip(np.asarray(trajs, float), np.asarray(hist), strict=True):
         np.testing.assert_allclose(traj[0], q_a, atol=1e-6)
         np.testing.assert_allclose(traj[-1], q_b, atol=1e-6)

@@ -105,9 +105,30 @@ def test_cartesian_move_reaches_a_frame_and_reports_unreachable_and_collision(wo
     assert s == bt.FAILURE and "unreachable" in tree.blackboard["reason"]
     assert np.max(np.abs(world.qd)) < 1e-2  # nothing moved
     world.frames.add_frame("under", se3([0.5, 0.25, -0.03], DOWN))  # below the table top
-    s, tree = run(world, '<CartesianMove target="under"/>')
+    s, tree = run(world, '<CartesianMove target="under" planner="line"/>')
     assert s == bt.FAILURE and "path collides" in tree.blackboard["reason"]
     assert "floor" in tree.blackboard["reason"]
+    s, tree = run(world, '<CartesianMove target="under"/>')  # STOMP cannot avoid it either
+    assert s == bt.FAILURE and "no collision-free path" in tree.blackboard["reason"]
+
+
+def test_joint_move_plans_around_the_block_with_stomp_when_the_line_hits_it(world, kin):
+    d, b = world.data, world.model.body("block").id
+    p_block = d.xpos[b].copy()
+    T_tcp = world.tcp_offset()
+    for name, y in (("left", 0.28), ("right", -0.08)):  # either side of the block, TCP low
+        r = kin.ik(se3([0.6, y, 0.03], DOWN) @ np.linalg.inv(T_tcp), K.HOME_Q)
+        assert r.ok
+        world.frames.set_configuration(name, r.q)
+    s, tree = run(world, '<JointMove configuration="left"/>')
+    assert s == bt.SUCCESS, tree.blackboard["reason"]
+    s, tree = run(world, '<JointMove configuration="right" planner="line"/>')
+    assert s == bt.FAILURE and "block" in tree.blackboard["reason"]  # the line sweeps it
+    s, tree = run(world, '<JointMove configuration="right"/>', 15.0)
+    assert s == bt.SUCCESS, tree.blackboard["reason"]
+    assert any("STOMP" in what for _, _, what in world.log)
+    np.testing.assert_allclose(world.q, world.frames.configuration("right"), atol=5e-3)
+    np.testing.assert_allclose(d.xpos[b], p_block, atol=1e-3)  # never touched
 
 
 def test_halting_a_move_stops_the_arm_without_a_jump(world):
