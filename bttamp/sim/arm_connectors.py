@@ -411,9 +411,12 @@ def _tab_lever(body, g, prefix, y_top, length):
     t = 0.0006  # lever half-thickness
     rest = LATCH_REST
     lever = body.add_body(name=f"{prefix}_tab", pos=[0, y_top, 0.002])
+    # joint angles in the spec's unit: a bare MjSpec() compiles hinge ranges in degrees (MJCF
+    # default), which pinned the lever at 0.12 deg (folded) and let the plug out under 2 N
+    u = math.degrees(1.0) if body.compiler.degree else 1.0
     lever.add_joint(name=f"{prefix}_latch", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[-1, 0, 0],
-                    range=[-0.02, rest], stiffness=0.05, springref=rest + 0.15, damping=1e-3,
-                    armature=5e-5)  # fmt: skip
+                    range=[-0.02 * u, rest * u], stiffness=0.05, springref=(rest + 0.15) * u,
+                    damping=1e-3, armature=5e-5)  # fmt: skip
     lz = length + 0.002  # lever reaches above the mounting face (the press point)
     _box(lever, f"{prefix}_lever", (0, t + 1e-4, 0.5 * lz), (hl - c, t, 0.5 * lz),
          (0.3, 0.5, 0.8, 1)).mass = 0.002  # fmt: skip

@@ -94,6 +94,35 @@ def test_bnc_bayonet_holds_when_twisted_and_releases_when_not():
     assert _pull(ac.connector_variants("hdmi")[0], 0.0) > 5e-3  # no lock
 
 
+def test_rj45_tab_latch_holds_a_2N_pull_and_releases_when_pressed():
+    """The latch is contact, not script: catch behind the lips holds; lever pressed, it slides
+    out. A bare MjSpec (degrees) and a radian spec give the same joint (unit fix)."""
+    g = ac.connector_variants("rj45")[3]
+    for degree in (True, False):
+        for pressed in (False, True):
+            s = mujoco.MjSpec()
+            s.compiler.degree = degree
+            s.option.timestep = 0.002
+            s.option.cone, s.option.impratio = mujoco.mjtCone.mjCONE_ELLIPTIC, 10
+            ac.add_port(s.worldbody, g, "port", (0, 0, 0))
+            ac.add_plug(s.worldbody, g, "plug", (0, 0, ac.insert_offset(g)))
+            m = s.compile()
+            j = m.joint("plug_latch")
+            np.testing.assert_allclose(m.jnt_range[j.id, 1], ac.LATCH_REST)  # radians inside
+            d = mujoco.MjData(m)
+            d.qpos[m.jnt_qposadr[j.id]] = ac.LATCH_REST
+            mujoco.mj_forward(m, d)
+            b = m.body("plug").id
+            z0 = d.xpos[b][2]
+            for i in range(250):
+                d.xfrc_applied[b, 2] = 2.0 * min(1.0, i / 50)
+                if pressed:  # a finger on the press point holds the lever in
+                    d.qfrc_applied[m.jnt_dofadr[j.id]] = -0.05
+                mujoco.mj_step(m, d)
+            rise = d.xpos[b][2] - z0
+            assert (rise > 5e-3) if pressed else (rise < 1.5e-3), (degree, pressed, rise)
+
+
 def test_tool_lock_holds_the_tool_and_unlock_drops_it():
     sc = make_arm_scene(ArmSceneConfig(tool_in_hand=K.DRIVER))
     m, d = sc.model, sc.home_data()
