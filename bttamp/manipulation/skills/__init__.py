@@ -1,0 +1,34 @@
+"""Manipulation skills: connector insertion and removal (thesis §5.5, Fig. 5.4-5.5, Table 5.4)."""
+
+from bttamp.manipulation.skills.insertion_contact import (
+    CONTACT_STATES,
+    ConnectorParams,
+    classify,
+    connector_entry,
+    contact_model,
+    params_from_entry,
+)
+from bttamp.manipulation.skills.insertion_control import InsertionPlant
+from bttamp.manipulation.skills.insertion_phases import (
+    PHASES,
+    Command,
+    InsertionMemory,
+    SearchConfig,
+)
+from bttamp.manipulation.skills.insertion_world import BenchConfig, make_bench
+
+__all__ = [
+    "CONTACT_STATES",
+    "PHASES",
+    "BenchConfig",
+    "Command",
+    "ConnectorParams",
+    "InsertionMemory",
+    "InsertionPlant",
+    "SearchConfig",
+    "classify",
+    "connector_entry",
+    "contact_model",
+    "make_bench",
+    "params_from_entry",
+]
