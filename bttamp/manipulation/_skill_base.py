@@ -67,6 +67,21 @@ class Skill(bt.HostAction):
         raise NotImplementedError
         yield
 
+    def get(self, port: str):
+        """The port's value; a port this skill declares but the tree's node model lacks (a
+        registry with fewer ports, e.g. the planning executor's string-only models) reads
+        the skill's own default."""
+        if port in self.node.values or port not in self._declared():
+            return super().get(port)
+        p = self._declared()[port]
+        if p.default is None:
+            raise SkillError(f"{self.node.where}: required port {port!r} is not in the model")
+        return p.type.parse(p.default, f"{self.NAME} default of {port!r}")
+
+    @classmethod
+    def _declared(cls) -> dict:
+        return {p.name: p for p in cls.PORTS}
+
     def on_start(self):
         self.reason = ""
         self._gen = self.run()

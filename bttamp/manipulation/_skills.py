@@ -339,14 +339,18 @@ class ZeroForceTorque(Skill):
 
     def run(self):
         w = self.world
-        samples = []
-        t_end = w.time + self.get("duration")
+        samples, t_quiet = [], w.time + 1.0  # settle first: at most 1 s for |qdot| < 2 mrad/s
+        t_end = None
         while True:
-            if np.max(np.abs(w.qd)) > self.get("max_speed"):
-                raise SkillError(f"arm moving ({np.max(np.abs(w.qd)):.3f} rad/s): not taring")
-            samples.append(mech.ft_raw(w.scene, w.data))
-            if w.time >= t_end - 1e-9:
-                break
+            speed = float(np.max(np.abs(w.qd)))
+            if speed > self.get("max_speed"):
+                raise SkillError(f"arm moving ({speed:.3f} rad/s): not taring")
+            if t_end is None and (speed < 2e-3 or w.time >= t_quiet):
+                t_end = w.time + self.get("duration")
+            if t_end is not None:
+                samples.append(mech.ft_raw(w.scene, w.data))
+                if w.time >= t_end - 1e-9:
+                    break
             yield
         w.ft_bias = np.mean(samples, axis=0)
 

@@ -303,3 +303,21 @@ def test_visual_servo_fails_when_the_marker_is_not_in_view_and_add_frame_from_ma
     T_m = se3(p, world.data.site_xmat[site].reshape(3, 3))
     dp, da = pose_error(world.frames.world("rack_marker"), T_m)
     assert dp < 2e-3 and da < math.radians(2.0)
+
+
+def test_the_planning_executors_init_tree_runs_on_these_skills(world):
+    """The action trees of ``planning/trees`` use string-only skill models: the skills read
+    their own defaults for the ports those models lack, and the world from key "kb"."""
+    from bttamp.manipulation.planning import _executor as ex
+    from bttamp.manipulation.planning._skills import skill_registry as planning_registry
+
+    world.frames.set_configuration("home", K.HOME_Q)
+    tree = bt.build(bt.read_xml(ex.TREES_PATH), planning_registry(), main="init_robot")
+    host = bt.HostTree(tree, SKILLS, blackboard={"arg0": "ur10e", "kb": world})
+    world.frames.set_configuration("start", K.HOME_Q + [0.3, 0, 0, 0, 0, 0])
+    world.q_cmd = world.frames.configuration("start")  # the arm is away from home
+    for _ in range(300):
+        world.step()
+    assert tick_until_done(host, world, 10.0) == bt.SUCCESS
+    np.testing.assert_allclose(world.q, K.HOME_Q, atol=world.limits.settle_tol)
+    assert np.linalg.norm(world.wrench()[:3]) < 0.05  # ZeroForceTorque ran
