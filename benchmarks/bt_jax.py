@@ -52,7 +52,9 @@ def _best(fn, *args, reps=3):
     return min(times)
 
 
-def time_tick(tree: bt.Tree, mode: str, batch: int, ticks: int) -> tuple[float, float]:
+def time_tick(
+    tree: bt.Tree, mode: str, batch: int, ticks: int, chunk: int = 0
+) -> tuple[float, float]:
     """(seconds per batched tick, compile+first-call seconds)."""
     compiled = bt.compile(tree, {"Bench": bench_leaf}, static=mode == "static")
     bb = {"step": jnp.zeros((batch,), jnp.int32)}
@@ -62,6 +64,11 @@ def time_tick(tree: bt.Tree, mode: str, batch: int, ticks: int) -> tuple[float, 
     if mode != "batched":
         state = state._replace(table=one.table)
     tick = jax.vmap(compiled.tick, in_axes=(axes, 0, None), out_axes=(0, axes, 0))
+    if chunk and batch > chunk and mode != "shared":
+        # Cache-sized chunks of robots, one after the other (lax.map with batch_size).
+        tick = lambda s, b, t: jax.lax.map(
+            lambda a: compiled.tick(a[0], a[1], t), (s, b), batch_size=chunk
+        )
 
     @jax.jit
     def run(state, bb):
@@ -88,7 +95,9 @@ def time_mjx_step(batch: int, steps: int) -> float:
     env = CassieEnv(CassieEnvConfig())
     data = mujoco.MjData(env.mj_model)
     mujoco.mj_resetDataKeyframe(env.mj_model, data, 0)
-    d0 = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch, *x.shape)), mjx.put_data(env.mj_model, data))
+    d0 = jax.tree.map(
+        lambda x: jnp.broadcast_to(x, (batch, *x.shape)), mjx.put_data(env.mj_model, data)
+    )
     sys_ = env.sys
 
     @jax.jit
@@ -100,13 +109,23 @@ def time_mjx_step(batch: int, steps: int) -> float:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 1000])
     p.add_argument("--batches", type=int, nargs="+", default=[1, 1024, 65536])
     p.add_argument("--modes", nargs="+", default=["static", "shared", "batched"])
     p.add_argument("--ticks", type=int, default=20, help="ticks per timed call")
-    p.add_argument("--max-work", type=float, default=2e7, help="skip runs with batch x nodes above this")
+    p.add_argument(
+        "--max-work", type=float, default=2e7, help="skip runs with batch x nodes above this"
+    )
     p.add_argument("--mjx", action="store_true", help="also time one batched MJX Cassie step")
+    p.add_argument(
+        "--chunk",
+        type=int,
+        default=0,
+        help="tick the batch in chunks of this many robots (0: all at once)",
+    )
     p.add_argument("--out", default="results/benchmarks/bt_jax.json")
     args = p.parse_args()
     device = jax.devices()[0].device_kind
@@ -126,8 +145,15 @@ def main() -> None:
                 if b * n > args.max_work:
                     print(f"{n:>6} {mode:>8} {b:>7} {'skipped (batch x nodes > --max-work)':>40}")
                     continue
-                sec, first = time_tick(tree, mode, b, args.ticks)
-                row = {"nodes": n, "mode": mode, "batch": b, "s_per_tick": sec, "robot_ticks_per_s": b / sec, "compile_s": first}
+                sec, first = time_tick(tree, mode, b, args.ticks, args.chunk)
+                row = {
+                    "nodes": n,
+                    "mode": mode,
+                    "batch": b,
+                    "s_per_tick": sec,
+                    "robot_ticks_per_s": b / sec,
+                    "compile_s": first,
+                }
                 line = f"{n:>6} {mode:>8} {b:>7} {sec * 1e3:>9.3f} {b / sec:>14,.0f} {sec / b * 1e6:>14.4f} {first:>10.1f}"
                 if b in mjx_time:
                     row["fraction_of_mjx_step"] = sec / mjx_time[b]
@@ -136,7 +162,11 @@ def main() -> None:
                 print(line, flush=True)
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"device": device, "args": vars(args), "mjx_step_s": mjx_time, "rows": rows}, indent=2))
+    out.write_text(
+        json.dumps(
+            {"device": device, "args": vars(args), "mjx_step_s": mjx_time, "rows": rows}, indent=2
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -256,12 +256,16 @@ def _make_outputs(node: FlatNode, fn: Callable) -> Callable:
         for name, value in out.items():
             match = [p for p in ports if p[0] == name and p[3].writes]
             if not match:
-                raise TypeError(f"{node.where}: leaf wrote {name!r}, which is not one of its output ports")
+                raise TypeError(
+                    f"{node.where}: leaf wrote {name!r}, which is not one of its output ports"
+                )
             key = match[0][2]
             old = bb[key]
             new = jnp.asarray(value, old.dtype)
             if new.shape != old.shape:
-                raise TypeError(f"{node.where}: output {name!r} -> {key!r} has shape {new.shape}, blackboard {old.shape}")
+                raise TypeError(
+                    f"{node.where}: output {name!r} -> {key!r} has shape {new.shape}, blackboard {old.shape}"
+                )
             writes[key] = new
         return jnp.asarray(status, I32), writes
 
@@ -270,11 +274,22 @@ def _make_outputs(node: FlatNode, fn: Callable) -> Callable:
 
 def _make_condition(cond) -> Callable:
     """``outputs`` of a Precondition test: SUCCESS when it holds, else FAILURE."""
-    ops = {"==": jnp.equal, "!=": jnp.not_equal, "<": jnp.less, "<=": jnp.less_equal, ">": jnp.greater, ">=": jnp.greater_equal}
+    ops = {
+        "==": jnp.equal,
+        "!=": jnp.not_equal,
+        "<": jnp.less,
+        "<=": jnp.less_equal,
+        ">": jnp.greater,
+        ">=": jnp.greater_equal,
+    }
 
     def outputs(bb, param, ctx):
         x = bb[cond.key]
-        ok = (x.astype(bool) != cond.negate) if cond.op is None else ops[cond.op](x.astype(jnp.float32), cond.value)
+        ok = (
+            (x.astype(bool) != cond.negate)
+            if cond.op is None
+            else ops[cond.op](x.astype(jnp.float32), cond.value)
+        )
         return jnp.where(ok, SUCCESS, FAILURE).astype(I32), {}
 
     return outputs
@@ -478,7 +493,9 @@ class CompiledTree:
         )
 
     # ---------------------------------------------------------------- the tick
-    def tick(self, state: BTState, blackboard: Mapping[str, Any], time) -> tuple[jax.Array, BTState, dict]:
+    def tick(
+        self, state: BTState, blackboard: Mapping[str, Any], time
+    ) -> tuple[jax.Array, BTState, dict]:
         """One tick at simulated ``time`` (s): ``(root status () int32, state, blackboard)``."""
         time = jnp.asarray(time, jnp.float32)
         bb = dict(blackboard)
@@ -497,12 +514,20 @@ class CompiledTree:
         kind = jnp.asarray(tab.kind)
         done = ((kind == M.PARALLEL) & ticked & (ret != RUNNING)).astype(I32)
         rows = jnp.arange(n)
-        cover = jnp.zeros((n + 1,), I32).at[rows + 1].add(done).at[rows + jnp.asarray(tab.size)].add(-done)
+        cover = (
+            jnp.zeros((n + 1,), I32)
+            .at[rows + 1]
+            .add(done)
+            .at[rows + jnp.asarray(tab.size)]
+            .add(-done)
+        )
         orphan = jnp.cumsum(cover)[:n] > 0
         running = ticked & (ret == RUNNING)
         halted = (state.live & ~ticked) | (running & orphan)
         mem = jnp.where(halted & _in(kind, M.RESET_ON_HALT), 0, mem)
-        new = state._replace(mem=mem, t0=t0, live=running & ~orphan, status=ret, halted=halted, errors=errors)
+        new = state._replace(
+            mem=mem, t0=t0, live=running & ~orphan, status=ret, halted=halted, errors=errors
+        )
         return ret[0], new, bb
 
     def _stack0(self):

@@ -40,7 +40,9 @@ def hazards(tree: Tree) -> list[tuple]:
     for n in tree.nodes:
         reads = []
         if n.model.is_leaf:
-            reads = [v.name for p, v in n.values.items() if isinstance(v, Key) and n.model.ports[p].reads]
+            reads = [
+                v.name for p, v in n.values.items() if isinstance(v, Key) and n.model.ports[p].reads
+            ]
         elif n.kind == M.PRECONDITION:
             reads = [n.params["cond"].key]
         for k in reads:
@@ -74,7 +76,9 @@ class StaticTick:
         self.param = np.asarray(table.param[:n])
         self.rows = T.rows_of(tree)
         if self.rows != list(range(n)):
-            raise ValueError("static=True does not support slots (their rows are reserved); use static=False")
+            raise ValueError(
+                "static=True does not support slots (their rows are reserved); use static=False"
+            )
         self.leaf_groups = defaultdict(list)  # branch -> node indices
         for node in tree.nodes:
             if node.model.is_leaf or node.kind == M.PRECONDITION:
@@ -90,7 +94,9 @@ class StaticTick:
             for r, x in enumerate(nodes):
                 ch[r, : len(x.children)] = x.children
             idx = np.array([x.index for x in nodes], np.int32)
-            self.levels.append((depth, kind, idx, ch, ch < n, np.array([len(x.children) for x in nodes], np.int32)))
+            self.levels.append(
+                (depth, kind, idx, ch, ch < n, np.array([len(x.children) for x in nodes], np.int32))
+            )
         self.writers = defaultdict(list)  # key -> [(leaf index, branch)] in pre-order
         for node in tree.leaves:
             for p, v in node.values.items():
@@ -113,8 +119,12 @@ class StaticTick:
             idx = np.array(idx, np.int32)
             lv = jnp.stack([live[i] for i in idx])
             start = jnp.where(lv, jnp.stack([t0[i] for i in idx]), time)
-            ctx = LeafContext(jnp.broadcast_to(time, idx.shape), time - start, ~lv, jnp.asarray(idx))
-            status, out = jax.vmap(eng.outputs[branch], in_axes=(None, 0, 0))(bb, jnp.asarray(self.param[idx]), ctx)
+            ctx = LeafContext(
+                jnp.broadcast_to(time, idx.shape), time - start, ~lv, jnp.asarray(idx)
+            )
+            status, out = jax.vmap(eng.outputs[branch], in_axes=(None, 0, 0))(
+                bb, jnp.asarray(self.param[idx]), ctx
+            )
             for j, i in enumerate(idx):
                 res[i] = status[j]
                 writes[int(i)] = {k: v[j] for k, v in out.items()}
@@ -126,7 +136,9 @@ class StaticTick:
                 continue
             i, k, ch = node.index, node.kind, node.children
             m, p = mem[i], jnp.asarray(self.param[i])
-            start = m if k in (M.SEQUENCE, M.SEQUENCE_WITH_MEMORY, M.FALLBACK) else jnp.zeros((), I32)
+            start = (
+                m if k in (M.SEQUENCE, M.SEQUENCE_WITH_MEMORY, M.FALLBACK) else jnp.zeros((), I32)
+            )
             if k in M.SEQUENCE_LIKE or k in M.FALLBACK_LIKE:
                 go_on = SUCCESS if k in M.SEQUENCE_LIKE else FAILURE
                 hit, child, stop = jnp.asarray(False), jnp.asarray(IDLE, I32), jnp.zeros((), I32)

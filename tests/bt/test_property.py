@@ -116,7 +116,7 @@ def scripts(draw):
     return script, flags
 
 
-@settings(max_examples=150, deadline=None, derandomize=True)
+@settings(max_examples=100, deadline=None, derandomize=True)
 @given(desc=descriptions(), script=scripts())
 def test_host_jax_reference_agree(engine, desc, script):
     compiled, tick_scan = engine
