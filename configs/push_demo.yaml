@@ -1,11 +1,13 @@
-# Foundation demo: zero-torque Cassie pushed in 4 directions x 2 magnitudes (8 robots, CPU).
-# Scale up on a GPU with e.g. directions_deg=[0,30,...] magnitudes=[...] chunk_size=4096.
+# Foundation demo: zero-torque Cassie pushed in 4 directions x 2 phases x 2 magnitudes
+# (16 robots, CPU). Scale up on a GPU, e.g.
+#   directions_deg=[0,45,90,135,180,225,270,315] phases=[0.0,0.2,0.4,0.6,0.8] seeds=8 chunk_size=4096
 experiment: push_demo
 run: default
 directions_deg: [0, 90, 180, 270]
+phases: [0.1, 0.5]
 magnitudes: [0.3, 0.6]
+seeds: 1
 kind: velocity
-push_time: 0.05
 duration: 0.5
 chunk_size: 8
 sim:

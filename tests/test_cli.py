@@ -86,7 +86,7 @@ def test_main_job_runs_end_to_end_small(tmp_path):
     """The README's main job at a tiny size: MJX rollouts, sweep, table, plots."""
     args = ["run", str(CONFIGS / "push_demo.yaml"), f"results_dir={tmp_path}",
             "directions_deg=[0,90]", "magnitudes=[0.5]", "duration=0.02", "record_every=10",
-            "chunk_size=2", "push_time=0.0", "record_rerun=true"]  # fmt: skip
+            "chunk_size=2", "phases=[0.0]", "record_rerun=true"]  # fmt: skip
     assert cli.main(args) == 0
     run = tmp_path / "push_demo" / "default"
     metrics = json.loads((run / "metrics.json").read_text())

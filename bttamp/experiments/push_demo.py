@@ -1,7 +1,8 @@
-"""Pushed Cassie with no controller: a batched MJX sweep over push direction x magnitude.
+"""Pushed Cassie with no controller: a batched MJX sweep over direction x phase x magnitude x seed.
 
-The foundation's main job: the robot falls, and the sweep measures how soon. Later issues
-replace the zero policy with the push-recovery stack and the time-to-fall with success.
+The foundation's main job. With zero torque the robot collapses, and the sweep measures how
+far each push carries the CoM before it does. Later issues replace the zero policy with the
+push-recovery stack and the CoM travel with recovery success.
 """
 
 from __future__ import annotations
@@ -28,14 +29,22 @@ __all__ = ["Config", "run"]
 class Config(ExperimentConfig):
     experiment: Literal["push_demo"] = "push_demo"
     directions_deg: list[float] = [0.0, 90.0, 180.0, 270.0]  # push direction, deg from +x
+    phases: list[float] = [0.1]  # trigger phase of the first step, in [0, 1)
     magnitudes: list[float] = [0.3, 0.6]  # commanded CoM velocity change, m/s
+    seeds: int = pydantic.Field(1, ge=1)  # repetitions per grid point (initial-pose noise)
     kind: Literal["velocity", "impulse"] = "velocity"
-    push_time: float = pydantic.Field(0.05, ge=0)  # s after reset
     impulse_duration: float = pydantic.Field(0.1, gt=0)  # s (impulse model only)
     duration: float = pydantic.Field(0.5, gt=0)  # simulated seconds
     record_every: int = pydantic.Field(20, ge=1)  # control steps between trace samples
     chunk_size: int = pydantic.Field(8, ge=1)  # robots per batched call
     sim: CassieSimSection = CassieSimSection()
+
+    @pydantic.field_validator("phases")
+    @classmethod
+    def _phases_in_unit_interval(cls, v):
+        if any(not 0.0 <= p < 1.0 for p in v):
+            raise ValueError("every phase must be in [0, 1)")
+        return v
 
 
 def _make_chunk_fn(cfg: Config, env: PushWrapper):
@@ -52,20 +61,19 @@ def _make_chunk_fn(cfg: Config, env: PushWrapper):
             out["qpos"] = sim.data.qpos
         return out
 
-    def one(key, direction, magnitude):
+    def one(key, direction, phase, magnitude):
         push = Push.make(
-            direction=direction, magnitude=magnitude, kind=kind,
-            trigger_time=cfg.push_time, duration=cfg.impulse_duration,
+            direction=direction, magnitude=magnitude, kind=kind, trigger_phase=phase,
+            trigger_step=0, duration=cfg.impulse_duration,
         )  # fmt: skip
         state = env.reset(key, push)
         state, _, trace = rollout(env, policy, state, None, steps, record, cfg.record_every)
         fell = trace["fallen"]
-        first = jnp.argmax(fell)
         sample_dt = cfg.record_every * env.dt
-        fall_time = jnp.where(fell.any(), (first + 1) * sample_dt, jnp.nan)
         ps = state.info["push"]
         return {
-            "fall_time": fall_time,
+            "fall_time": jnp.where(fell.any(), (jnp.argmax(fell) + 1) * sample_dt, jnp.nan),
+            "push_time": jnp.where(ps.started, ps.start_time, jnp.nan),
             "measured_dv_x": ps.delta_v[0],
             "measured_dv_y": ps.delta_v[1],
             "diverged": state.pipeline_state.health.nan,
@@ -78,65 +86,69 @@ def _make_chunk_fn(cfg: Config, env: PushWrapper):
 
     def chunk_fn(points):
         keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(points["seed"], jnp.uint32))
-        return jax.device_get(
-            batched(keys, jnp.deg2rad(points["direction_deg"]), points["magnitude"])
+        out = batched(
+            keys, jnp.deg2rad(points["direction_deg"]), points["phase"], points["magnitude"]
         )
+        return jax.device_get(out)
 
     return chunk_fn, steps
+
+
+def _plots(cfg: Config, out: RunDir, table: dict, pos: np.ndarray, vel: np.ndarray) -> None:
+    shape = (len(cfg.directions_deg), len(cfg.phases), len(cfg.magnitudes), cfg.seeds)
+    travel = table["com_travel"].reshape(shape)
+    fall = np.nan_to_num(table["fall_time"], nan=cfg.duration).reshape(shape)
+    title = f"Cassie, zero torque, {cfg.kind} push (mean over directions and seeds)"
+    out.save_figure("com_travel_heatmap", plotting.heatmap(
+        cfg.magnitudes, cfg.phases, travel.mean(axis=(0, 3)), xlabel="push magnitude Δv (m/s)",
+        ylabel="trigger phase φ", label=f"CoM travel along the push in {cfg.duration:g} s (m)",
+        title=title,
+    ))  # fmt: skip
+    out.save_figure("time_to_fall_polar", plotting.polar(
+        np.deg2rad(cfg.directions_deg),
+        {f"Δv={m:g} m/s": fall[:, :, j].mean(axis=(1, 2)) for j, m in enumerate(cfg.magnitudes)},
+        label="time to fall (s) by push direction",
+    ))  # fmt: skip
+    shown = range(min(12, len(pos)))
+    out.save_figure("com_phase_portrait", plotting.phase_portrait(
+        {f"{table['direction_deg'][i]:g}°, φ={table['phase'][i]:g}, {table['magnitude'][i]:g} m/s":
+         (pos[i], vel[i]) for i in shown},
+        axis="push-direction", title="CoM along the push direction",
+    ))  # fmt: skip
 
 
 def run(cfg: Config, out: RunDir) -> dict:
     env = PushWrapper(CassieEnv(cfg.sim.env_config()))
     chunk_fn, steps = _make_chunk_fn(cfg, env)
-    points = grid({"direction_deg": cfg.directions_deg, "magnitude": cfg.magnitudes})
+    points = grid({
+        "direction_deg": cfg.directions_deg, "phase": cfg.phases,
+        "magnitude": cfg.magnitudes, "repeat": list(range(cfg.seeds)),
+    })  # fmt: skip
     points["seed"] = cfg.seed * 100003 + np.arange(len(points["magnitude"]))
-    table = run_sweep(
-        chunk_fn, points, cfg.chunk_size, out.sweep_dir, tag=out.config.model_dump_json()
-    )
+    tag = out.config.model_dump_json()
+    table = run_sweep(chunk_fn, points, cfg.chunk_size, out.sweep_dir, tag=tag)
     traces = {k: table.pop(k) for k in list(table) if k.endswith("_trace")}
     np.savez(out.path / "traces.npz", **traces)
-
-    dirs, mags = np.asarray(cfg.directions_deg), np.asarray(cfg.magnitudes)
-    heading = np.deg2rad(table["direction_deg"])
-    along = lambda x: x[..., 0] * np.cos(heading)[:, None] + x[..., 1] * np.sin(heading)[:, None]
+    heading = np.deg2rad(table["direction_deg"])[:, None]
+    along = lambda x: x[..., 0] * np.cos(heading) + x[..., 1] * np.sin(heading)
     pos, vel = along(traces["com_trace"]), along(traces["com_vel_trace"])
     table["com_travel"] = pos[:, -1] - pos[:, 0]
     out.save_table("pushes", table)
-    travel = table["com_travel"].reshape(len(dirs), len(mags))
-    title = f"Cassie, zero torque, {cfg.kind} push at t={cfg.push_time} s"
-    out.save_figure("com_travel_heatmap", plotting.heatmap(
-        mags, dirs, travel, xlabel="push magnitude Δv (m/s)", ylabel="push direction (deg)",
-        label=f"CoM travel along the push in {cfg.duration:g} s (m)", title=title,
-    ))  # fmt: skip
-    fall = np.nan_to_num(table["fall_time"], nan=cfg.duration).reshape(len(dirs), len(mags))
-    out.save_figure("time_to_fall_polar", plotting.polar(
-        np.deg2rad(dirs), {f"Δv={m:g} m/s": fall[:, j] for j, m in enumerate(mags)},
-        label="time to fall (s) by push direction",
-    ))  # fmt: skip
-    out.save_figure("com_phase_portrait", plotting.phase_portrait(
-        {f"{d:g}°, {m:g} m/s": (pos[i], vel[i]) for i, (d, m) in
-         enumerate(zip(table["direction_deg"], table["magnitude"], strict=True))},
-        axis="push-direction", title="CoM along the push direction",
-    ))  # fmt: skip
+    _plots(cfg, out, table, pos, vel)
     if cfg.record_rerun:
         from bttamp.recording import record_rollout
 
         record_rollout(out.rerun_path("rollout_0"), env.unwrapped.mj_model,
                        traces["qpos_trace"][0], cfg.record_every * env.dt, name="cassie")  # fmt: skip
-
     fell = ~np.isnan(table["fall_time"])
+    dv_error = np.hypot(table["measured_dv_x"], table["measured_dv_y"]) - table["magnitude"]
     return {
         "robots": int(len(fell)),
         "simulated_steps_per_robot": steps,
         "fell": int(fell.sum()),
         "diverged": int(np.sum(table["diverged"])),
+        "pushed": int(np.sum(~np.isnan(table["push_time"]))),
         "mean_fall_time_s": float(np.nanmean(table["fall_time"])) if fell.any() else None,
         "max_com_travel_m": float(np.max(table["com_travel"])),
-        "max_abs_dv_error": float(
-            np.max(
-                np.abs(
-                    np.hypot(table["measured_dv_x"], table["measured_dv_y"]) - table["magnitude"]
-                )
-            )
-        ),
+        "max_abs_dv_error": float(np.nanmax(np.abs(dv_error))),
     }
