@@ -61,7 +61,8 @@ KP_POS = 15.0  # 1/s, position gain of eq. 5.6
 KF_LIN = 0.002  # m/(N s), force gain of eq. 5.8 (linear axes)
 KF_ROT = 2.0  # rad/(N m s), torque gain of eq. 5.8
 DIP = 1.5e-4  # m, travel past the mouth that pauses the search pattern
-DIP_TIME = 0.3  # s, longest pause per dip
+DIP_TIME = 0.6  # s, longest pause per dip
+DIP_TURNS = 2.0  # turns of the local search circle during a dip
 _Z = np.zeros(6)
 _LIN, _ROT = np.r_[1.0, 1, 1, 0, 0, 0], np.r_[0.0, 0, 0, 1, 1, 1]
 
@@ -232,13 +233,13 @@ class Search(Phase):
             return self.fail(obs, f"slid past the port (depth {obs.depth * 1e3:.1f} mm)")
         if s in (ENTERED, JAMMED, BOTTOMED):
             return self.done(obs, f"entered at depth {obs.depth * 1e3:.2f} mm")
-        # a dip (DIP, or half of found_travel) pauses the pattern and frees x, y so that the chamfer
-        # can centre the tip; the pattern clock stops meanwhile
+        # a dip (DIP, or half of found_travel) pauses the pattern: the tip's lead-in is in the
+        # hole, and a local circle of the pitch's radius centres it; the pattern clock stops
         dip = obs.depth >= min(0.5 * self.p.found_travel, DIP)
         if not dip:
             self.t_dip = None
         elif self.t_dip is None:
-            self.t_dip = obs.t
+            self.t_dip, self.x_dip = obs.t, obs.x[:2].copy()
         dip = dip and obs.t - self.t_dip < DIP_TIME  # an edge that does not let go: move on
         dt_ctl = obs.t - self.t_last
         self.t_last = obs.t
@@ -248,9 +249,16 @@ class Search(Phase):
         if i >= len(self.path) or obs.t - self.t0 > self.timeout:
             return self.fail(obs, "search pattern exhausted")
         x_d = self.x0.copy()
-        kx = 0.0 if dip else KP_POS
-        kp_x = np.r_[kx, kx, 0, KP_POS, KP_POS, KP_POS]
-        if self.cfg.strategy == "tilt":
+        kp_x = np.r_[KP_POS, KP_POS, 0, KP_POS, KP_POS, KP_POS]
+        if dip:  # the tip's lead-in is in the hole: a local growing Lissajous circle (eq. 5.15)
+            t = obs.t - self.t_dip
+            eta = self.cfg.pitch / DIP_TIME
+            w = 2 * math.pi * DIP_TURNS / DIP_TIME
+            xy = srch.lissajous(
+                np.r_[t], np.r_[eta, eta], 1.0, np.r_[w, w], np.r_[0.5 * math.pi, 0]
+            )
+            x_d[:2] = self.x_dip + xy[0]
+        elif self.cfg.strategy == "tilt":
             x_d[3:] += self.path[i]
         else:
             x_d[:2] += self.path[i, :2]

@@ -1,0 +1,143 @@
+"""Table 5.4: connector insertion and removal success and phase times (thesis §5.6.3).
+
+Per category, ``trials`` insertions and removals with the hole-position error drawn uniformly
+(radius uniform, direction uniform) up to ``position_error`` x the connector diagonal and each
+orientation error (roll, pitch, yaw) uniform in +-``angle_error_deg``; variants cycle through
+``variants``. Reported per phase: the fraction of trials that completed it and the mean
+cumulative time at its end, beside the thesis table. A robustness heat map sweeps position
+error x angle error. Runs on the host with C MuJoCo (``bttamp.manipulation.skills``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Literal
+
+import numpy as np
+
+from bttamp.config import ExperimentConfig
+from bttamp.results import RunDir
+
+THESIS = {  # Table 5.4: (time s, success %) per phase, None = N/A
+    "dsub": {"Meet": (2.5, 100), "Search": (6.2, 100), "Embed": (6.7, 100)},
+    "iec": {"Meet": (2.2, 100), "Search": (4.1, 100), "Embed": (6.9, 100)},
+    "bnc": {"Meet": (3.1, 100), "Search": (11.0, 96), "Embed": (13.8, 100), "Lock": (22.4, 96.8),
+            "Unlock": (22.7, 100)},
+}  # fmt: skip
+
+
+class Config(ExperimentConfig):
+    experiment: Literal["insertion_table"] = "insertion_table"
+    categories: list[str] = ["dsub", "iec", "bnc", "rj45", "hdmi"]
+    trials: int = 5  # per category (thesis: 50)
+    variants: list[int] = [0, 2, 4, 6, 8]  # connector variant indices (0..9), cycled
+    position_error: float = 0.5  # fraction of the connector diagonal (thesis: 50 %)
+    angle_error_deg: float = 1.0  # deg, per axis
+    strategy: Literal["spiral", "lissajous", "tilt"] = "spiral"
+    search_pitch: float = 0.6e-3  # m per spiral turn
+    search_speed: float = 0.03  # m/s
+    timeout: float = 60.0  # s per skill (simulated)
+    heatmap_position: list[float] = [0.1, 0.3, 0.5, 0.7]  # fractions of the diagonal
+    heatmap_angle_deg: list[float] = [0.0, 1.5, 3.0]
+    heatmap_trials: int = 1  # per cell and category
+    heatmap_categories: list[str] = ["dsub", "bnc"]
+
+
+def _error(rng, diag, pos_frac, ang):
+    r, phi = rng.uniform(0, pos_frac * diag), rng.uniform(0, 2 * math.pi)
+    return np.r_[r * math.cos(phi), r * math.sin(phi), 0.0, rng.uniform(-ang, ang, 3)]
+
+
+def _trials(cfg, cat, n, pos_frac, ang_deg, rng):
+    from bttamp.manipulation.skills.insertion_contact import diagonal
+    from bttamp.manipulation.skills.insertion_phases import SearchConfig
+    from bttamp.manipulation.skills.insertion_trial import run_trial
+    from bttamp.sim.arm_connectors import connector_variants
+
+    search = SearchConfig(cfg.strategy, pitch=cfg.search_pitch, speed=cfg.search_speed)
+    out = []
+    for k in range(n):
+        g = connector_variants(cat)[cfg.variants[k % len(cfg.variants)]]
+        err = _error(rng, diagonal(g), pos_frac, math.radians(ang_deg))
+        out.append((g.name, err, run_trial(g, err, search, timeout=cfg.timeout)))
+    return out
+
+
+def run(cfg: Config, out: RunDir) -> dict:
+    from bttamp.manipulation.skills.insertion_trial import TRIAL_PHASES
+    from bttamp.sim.arm_connectors import connector_variants
+
+    rng = np.random.default_rng(cfg.seed)
+    t0 = time.process_time()
+    rows = {k: [] for k in ("category", "variant", "dx_mm", "dy_mm", "dyaw_deg", "jams",
+                            *[f"{p}_ok" for p in TRIAL_PHASES], *[f"{p}_s" for p in TRIAL_PHASES])}  # fmt: skip
+    table, metrics = {k: [] for k in ("category", "phase", "success", "time_s", "thesis")}, {}
+    for cat in cfg.categories:
+        res = _trials(cfg, cat, cfg.trials, cfg.position_error, cfg.angle_error_deg, rng)
+        for name, err, r in res:
+            for key, v in zip(("category", "variant", "dx_mm", "dy_mm", "dyaw_deg", "jams"),
+                              (cat, name, err[0] * 1e3, err[1] * 1e3, math.degrees(err[5]), r.jams)):  # fmt: skip
+                rows[key].append(v)
+            for p in TRIAL_PHASES:
+                rows[f"{p}_ok"].append(r.ok[p])
+                rows[f"{p}_s"].append(r.time[p])
+        lock = connector_variants(cat)[0].lock != "none"
+        for p in TRIAL_PHASES:
+            if p in ("Lock", "Unlock") and not lock:  # null lock: pass-through, N/A as in 5.4
+                continue
+            ok = np.array([r.ok[p] for _, _, r in res])
+            ts = np.array([r.time[p] for _, _, r in res if r.ok[p]])
+            th = THESIS.get(cat, {}).get(p)
+            table["category"].append(cat)
+            table["phase"].append(p)
+            table["success"].append(float(ok.mean()))
+            table["time_s"].append(float(ts.mean()) if len(ts) else float("nan"))
+            table["thesis"].append("" if th is None else f"{th[0]} s {th[1]}%")
+            metrics[f"{cat}/{p}/success"] = float(ok.mean())
+            metrics[f"{cat}/{p}/time_s"] = float(ts.mean()) if len(ts) else float("nan")
+    out.save_table("trials", rows)
+    out.save_table("table_5_4", table)
+    metrics["table_cpu_s"] = time.process_time() - t0
+    heat = _heatmap(cfg, rng, out)
+    metrics.update(heat)
+    metrics["cpu_s"] = time.process_time() - t0
+    print(_format(table))
+    return metrics
+
+
+def _heatmap(cfg, rng, out) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    P, A = cfg.heatmap_position, cfg.heatmap_angle_deg
+    S = np.zeros((len(A), len(P)))
+    n = 0
+    for i, a in enumerate(A):
+        for j, pf in enumerate(P):
+            ok = [r.removed for c in cfg.heatmap_categories
+                  for _, _, r in _trials(cfg, c, cfg.heatmap_trials, pf, a, rng)]  # fmt: skip
+            S[i, j], n = np.mean(ok) if ok else np.nan, n + len(ok)
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    im = ax.imshow(S, origin="lower", vmin=0, vmax=1, cmap="viridis", aspect="auto")
+    ax.set_xticks(range(len(P)), [f"{100 * p:.0f}" for p in P])
+    ax.set_yticks(range(len(A)), [f"{a:g}" for a in A])
+    ax.set_xlabel("max position error, % of diagonal")
+    ax.set_ylabel("max angle error per axis, deg")
+    ax.set_title(f"insert+unplug success ({', '.join(cfg.heatmap_categories)})")
+    fig.colorbar(im, ax=ax)
+    out.save_figure("robustness_heatmap", fig)
+    plt.close(fig)
+    cols = {"angle_deg": np.repeat(A, len(P)), "position_frac": np.tile(P, len(A)),
+            "success": S.ravel()}  # fmt: skip
+    out.save_table("robustness_heatmap", cols)
+    return {"heatmap_trials": n, "heatmap_mean_success": float(np.nanmean(S))}
+
+
+def _format(t) -> str:
+    lines = [f"{'category':8s} {'phase':7s} {'success':>8s} {'time s':>7s}  thesis"]
+    for c, p, s, ts, th in zip(*t.values(), strict=True):
+        lines.append(f"{c:8s} {p:7s} {100 * s:7.0f}% {ts:7.2f}  {th}")
+    return "\n".join(lines)

@@ -1,0 +1,60 @@
+"""One insertion-and-removal trial on the bench (thesis §5.6.3): Insert, then Unplug.
+
+``run_trial`` builds the bench with the true port at the given error, runs the Insert tree and
+(if it succeeded) the Unplug tree, and returns per-phase outcome and cumulative time.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from bttamp.bt import SUCCESS
+from bttamp.manipulation.skills.insertion_contact import connector_entry, params_from_entry
+from bttamp.manipulation.skills.insertion_control import InsertionPlant
+from bttamp.manipulation.skills.insertion_phases import InsertionMemory, SearchConfig
+from bttamp.manipulation.skills.insertion_tree import insert_tree, make_tree, run_tree, unplug_tree
+from bttamp.manipulation.skills.insertion_world import BenchConfig, make_bench
+
+__all__ = ["TRIAL_PHASES", "TrialResult", "run_trial"]
+
+TRIAL_PHASES = ("Meet", "Search", "Embed", "Lock", "Unlock", "Unplug")
+
+
+class TrialResult(NamedTuple):
+    """ok: {phase: bool} phase completed; time: {phase: s} cumulative time at its end
+    (insertion phases from the insertion's start, Unlock/Unplug from the removal's start; NaN
+    when not reached); jams: Deconflict count; inserted, removed: bool; log: phase log."""
+
+    ok: dict
+    time: dict
+    jams: int
+    inserted: bool
+    removed: bool
+    log: list
+
+
+def run_trial(g, port_pose, search: SearchConfig | None = None, bench: BenchConfig | None = None,
+              timeout: float = 60.0) -> TrialResult:  # fmt: skip
+    """Runs Insert then Unplug for connector variant ``g`` with the true port at ``port_pose``
+    (6,) in the estimated hole frame (m, rad)."""
+    p = params_from_entry(connector_entry(g))
+    plant = InsertionPlant(make_bench(g, np.asarray(port_pose, float), bench))
+    mem = InsertionMemory()
+    inserted = run_tree(make_tree(insert_tree(), plant, p, mem, search), plant, timeout) == SUCCESS
+    t_removal = plant.time
+    removed = False
+    if inserted:
+        tree = make_tree(unplug_tree(), plant, p, mem, search)
+        removed = run_tree(tree, plant, timeout) == SUCCESS
+    ok = dict.fromkeys(TRIAL_PHASES, False)
+    t = dict.fromkeys(TRIAL_PHASES, float("nan"))
+    for when, phase, event in mem.log:
+        name = {"PullTest": "Lock", "Extract": "Unplug"}.get(phase, phase)
+        if name not in ok or not event.startswith("SUCCESS"):
+            continue
+        ok[name] = True
+        t[name] = when - (t_removal if name in ("Unlock", "Unplug") else 0.0)
+    ok["Lock"] = ok["Lock"] and inserted
+    return TrialResult(ok, t, mem.jams, inserted, removed, list(mem.log))

@@ -1,0 +1,16 @@
+# Thesis Table 5.4: connector insertion/removal success and cumulative phase times, plus a
+# robustness heat map (position error x angle error). Host run, C MuJoCo bench.
+experiment: insertion_table
+run: default
+categories: [dsub, iec, bnc, rj45, hdmi]
+trials: 5               # per category (thesis: 50)
+variants: [0, 2, 4, 6, 8]
+position_error: 0.5     # x connector diagonal (thesis: 50 %)
+angle_error_deg: 1.0    # per axis, uniform +-
+strategy: spiral        # spiral | lissajous | tilt
+search_pitch: 0.0006    # m per turn
+search_speed: 0.03      # m/s
+heatmap_position: [0.1, 0.3, 0.5, 0.7]
+heatmap_angle_deg: [0.0, 1.5, 3.0]
+heatmap_trials: 1
+heatmap_categories: [dsub, bnc]
