@@ -8,4 +8,5 @@ so ``bttamp list`` stays fast.
 EXPERIMENTS: dict[str, str] = {
     "push_demo": "bttamp.experiments.push_demo",
     "riekf_walk": "bttamp.experiments.riekf_walk",
+    "insertion_table": "bttamp.experiments.insertion_table",
 }

@@ -77,7 +77,8 @@ def run(cfg: Config, out: RunDir) -> dict:
         res = _trials(cfg, cat, cfg.trials, cfg.position_error, cfg.angle_error_deg, rng)
         for name, err, r in res:
             for key, v in zip(("category", "variant", "dx_mm", "dy_mm", "dyaw_deg", "jams"),
-                              (cat, name, err[0] * 1e3, err[1] * 1e3, math.degrees(err[5]), r.jams)):  # fmt: skip
+                              (cat, name, err[0] * 1e3, err[1] * 1e3, math.degrees(err[5]), r.jams),
+                              strict=True):  # fmt: skip
                 rows[key].append(v)
             for p in TRIAL_PHASES:
                 rows[f"{p}_ok"].append(r.ok[p])
