@@ -227,3 +227,44 @@ def test_nan_isolation_and_vmap_agreement(sim):
         single = step(single, torque[2])
     np.testing.assert_allclose(single.pipeline_state.data.qpos,
                                clean.pipeline_state.data.qpos[2], atol=1e-5)  # fmt: skip
+
+
+def test_sensor_noise_and_bias_follow_the_config(sim):
+    """Gyro and accelerometer readings = truth + bias + white noise of the configured size."""
+    from bttamp.sim.cassie import SensorNoise
+
+    env, reset, _, _, _ = sim
+    noise = SensorNoise(gyro_std=0.01, accel_std=0.05, gyro_bias_std=0.02, accel_bias_std=0.1,
+                        encoder_std=0.003)  # fmt: skip
+    noisy = CassieEnv(CassieEnvConfig(noise=noise))
+    state = reset(jax.random.PRNGKey(5), Push.make())
+    sim_state = state.pipeline_state.replace(
+        gyro_bias=jnp.array([0.01, -0.02, 0.03]), accel_bias=jnp.array([0.1, 0.0, -0.1])
+    )
+    observe = jax.jit(jax.vmap(lambda s, k: noisy._observe(s.replace(rng=k))[0], (None, 0)))
+    obs = np.asarray(observe(sim_state, jax.random.split(jax.random.PRNGKey(6), 4000)))
+    clean = np.asarray(env.unwrapped._observe(state.pipeline_state)[0])
+    gyro, accel, enc = (
+        obs[:, 4:7] - clean[4:7],
+        obs[:, 7:10] - clean[7:10],
+        obs[:, 10:24] - clean[10:24],
+    )
+    np.testing.assert_allclose(gyro.mean(0), [0.01, -0.02, 0.03], atol=4 * 0.01 / np.sqrt(4000))
+    np.testing.assert_allclose(accel.mean(0), [0.1, 0.0, -0.1], atol=4 * 0.05 / np.sqrt(4000))
+    np.testing.assert_allclose(gyro.std(0), 0.01, rtol=0.06)
+    np.testing.assert_allclose(accel.std(0), 0.05, rtol=0.06)
+    np.testing.assert_allclose(enc.std(0), 0.003, rtol=0.06)
+
+
+def test_brax_training_wrappers_run_unchanged(sim):
+    """brax's vmap + episode + auto-reset wrappers drive the env without any adapter."""
+    from brax.envs.wrappers.training import wrap
+
+    env, *_ = sim
+    wrapped = wrap(env.unwrapped, episode_length=3, action_repeat=1)
+    state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(7), 2))
+    step = jax.jit(wrapped.step)
+    for _ in range(4):  # past the episode length: auto-reset must bring steps back to 1
+        state = step(state, jnp.zeros((2, 10)))
+    np.testing.assert_array_equal(state.info["steps"], [1, 1])
+    assert state.obs.shape == (2, env.observation_size)
