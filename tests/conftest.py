@@ -12,7 +12,10 @@ if "--xla_cpu_enable_concurrency_optimized_scheduler" not in os.environ.get("XLA
     os.environ["XLA_FLAGS"] = (
         os.environ.get("XLA_FLAGS", "") + " --xla_cpu_enable_concurrency_optimized_scheduler=false"
     )
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(ROOT / ".cache" / "jax"))
+# Outside the checkout, so fresh clones on the same machine (CI) reuse compiled MJX programs.
+os.environ.setdefault(
+    "JAX_COMPILATION_CACHE_DIR", str(pathlib.Path.home() / ".cache" / "bttamp" / "jax")
+)
 _shared = ROOT.parent / "shared" / "menagerie"
 if "MENAGERIE_ROOT" not in os.environ and _shared.is_dir():
     os.environ["MENAGERIE_ROOT"] = str(_shared)
