@@ -230,8 +230,9 @@ def classify(p: ConnectorParams, wrench, depth, xp=np):
     entered = depth >= p.found_travel
     s = xp.where(press >= p.meet_force, SURFACE, FREE)
     s = xp.where(entered, ENTERED, s)
-    jam = entered & ~bottom & ((press >= p.jam_force) | (lateral >= p.jam_lateral))
+    hard = xp.logical_or(press >= p.jam_force, lateral >= p.jam_lateral)
+    jam = xp.logical_and(xp.logical_and(entered, xp.logical_not(bottom)), hard)
     s = xp.where(jam, JAMMED, s)
-    s = xp.where(bottom & (press >= p.embed_force), BOTTOMED, s)
+    s = xp.where(xp.logical_and(bottom, press >= p.embed_force), BOTTOMED, s)
     s = xp.where(depth > p.embed_depth + p.miss_margin, MISSED, s)
     return s

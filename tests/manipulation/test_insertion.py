@@ -1,0 +1,280 @@
+"""Connector insertion (thesis §5.5): contact model, search trajectories, phases, trees, physics.
+
+References: the closed forms of the search curves (Archimedean spiral, per-axis sines), scipy's
+rotation vectors for Rodrigues' formula, the classification table of ``insertion_contact`` (its
+definition), scripted contact states for the phase transitions and the BT semantics, and C
+MuJoCo contact physics for the lock (the BNC lugs behind the sleeve hold a pull; without the
+twist they do not).
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from bttamp import bt
+from bttamp.bt import FAILURE, RUNNING, SUCCESS
+from bttamp.manipulation.knowledge import KnowledgeValidationError, load_knowledge
+from bttamp.manipulation.knowledge import _generated as gen
+from bttamp.manipulation.skills import insertion_phases as P
+from bttamp.manipulation.skills import insertion_search as S
+from bttamp.manipulation.skills import insertion_tree as T
+from bttamp.manipulation.skills.insertion_contact import (
+    BOTTOMED,
+    CONTACT_STATES,
+    ENTERED,
+    FREE,
+    JAMMED,
+    MISSED,
+    SURFACE,
+    classify,
+    connector_entry,
+    connector_entry_xml,
+    contact_model,
+    params_from_entry,
+)
+from bttamp.manipulation.skills.insertion_control import InsertionPlant
+from bttamp.manipulation.skills.insertion_trial import run_trial
+from bttamp.manipulation.skills.insertion_world import make_bench
+from bttamp.sim import arm_connectors as ac
+
+pytestmark = pytest.mark.timeout(60)
+
+
+def _params(cat="bnc"):
+    return params_from_entry(connector_entry(ac.connector_variants(cat)[0]))
+
+
+# ------------------------------------------------------------------ search trajectories
+def test_spiral_matches_eq_5_12_to_5_14_closed_form():
+    db, dr = np.full(50, 0.3), np.full(50, 1e-4)
+    p = S.spiral(db, dr)
+    i = np.arange(1, 51)
+    beta, r = 0.3 * i, 1e-4 * i  # eq. 5.14 summed
+    # r Q(beta) (1, 1, 0) about z: radius sqrt(2) r at angle beta + pi/4, in the plane
+    np.testing.assert_allclose(np.hypot(p[:, 0], p[:, 1]), math.sqrt(2) * r, rtol=1e-12)
+    ang = np.unwrap(np.arctan2(p[:, 1], p[:, 0]))
+    np.testing.assert_allclose(ang, beta + math.pi / 4, atol=1e-12)
+    np.testing.assert_allclose(p[:, 2], 0.0, atol=1e-15)
+
+
+def test_spiral_about_another_axis_stays_normal_to_it():
+    v = np.array([1.0, 2.0, 2.0]) / 3.0
+    p = S.spiral(np.full(20, 0.4), np.full(20, 1e-4), v_search=v)
+    i12 = np.array([1.0, 1.0, 0.0])
+    # Rodrigues rotations keep the component along v and the distance to the axis
+    np.testing.assert_allclose(p @ v, (1e-4 * np.arange(1, 21)) * (i12 @ v), rtol=1e-12)
+
+
+def test_rodrigues_equals_the_rotation_vector_rotation():
+    v, b = np.array([0.0, 0.6, 0.8]), np.array([0.1, 1.0, 2.5])
+    np.testing.assert_allclose(S.rodrigues(v, b), Rotation.from_rotvec(b[:, None] * v).as_matrix(),
+                               atol=1e-12)  # fmt: skip
+
+
+def test_archimedes_steps_give_the_pitch_and_the_arc_step():
+    pitch, ds = 0.6e-3, 3e-4
+    db, dr = S.archimedes_steps(pitch, ds, 5e-3)
+    p = S.spiral(db, dr)
+    rho, beta = np.hypot(p[:, 0], p[:, 1]), np.cumsum(db)
+    np.testing.assert_allclose(rho, pitch * beta / (2 * math.pi), rtol=1e-12)  # Archimedes
+    steps = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    far = rho[1:] > 5 * pitch
+    np.testing.assert_allclose(steps[far], ds, rtol=0.02)
+    assert rho[-1] >= 5e-3
+
+
+def test_lissajous_matches_eq_5_15_per_axis():
+    t = np.linspace(0.0, 3.0, 31)
+    eta, sig, om, de = np.r_[1e-3, 2e-3], np.r_[1.0, 0.5], np.r_[9.0, 7.0], np.r_[0.3, 1.1]
+    p = S.lissajous(t, eta, sig, om, de)
+    for k in range(2):
+        ref = [eta[k] * tk ** sig[k] * math.sin(om[k] * tk + de[k]) for tk in t]
+        np.testing.assert_allclose(p[:, k], ref, rtol=1e-12, atol=1e-18)
+
+
+def test_tilt_keeps_its_angle_and_turns_at_omega():
+    t = np.linspace(0, 1, 11)
+    r = S.tilt(t, 0.05, 4.0)
+    np.testing.assert_allclose(np.linalg.norm(r, axis=1), 0.05, rtol=1e-12)
+    np.testing.assert_allclose(np.unwrap(np.arctan2(r[:, 1], r[:, 0])), 4.0 * t, atol=1e-12)
+
+
+# ------------------------------------------------------------------ schema and contact model
+def test_bad_or_missing_schema_entry_names_the_connector_and_field():
+    e = connector_entry(ac.connector_variants("bnc")[0], name="bnc_a")
+    with pytest.raises(ValueError, match=r"connector 'bnc_a'.*'insertion'"):
+        params_from_entry(gen.ElectricalConnector(name="bnc_a", connector_type=e.connector_type,
+                                                  lock_type=e.lock_type))  # fmt: skip
+    bad = e.insertion.__class__(**{**e.insertion.__dict__, "meet_force": 0.0})
+    with pytest.raises(ValueError, match=r"connector 'bnc_a'.*'meet_force'"):
+        params_from_entry(gen.ElectricalConnector(**{**e.__dict__, "insertion": bad}))
+    twist = e.insertion.__class__(**{**e.insertion.__dict__, "twist_angle": 4.0})
+    with pytest.raises(ValueError, match=r"connector 'bnc_a'.*'twist_angle'.*\(0, pi\)"):
+        params_from_entry(gen.ElectricalConnector(**{**e.__dict__, "insertion": twist}))
+    with pytest.raises(TypeError, match="ElectricalConnector"):
+        params_from_entry("bnc_a")
+
+
+def test_schema_entry_round_trips_through_the_knowledge_document():
+    e = connector_entry(ac.connector_variants("rj45")[0], name="eth0")
+    cell = (
+        f'<knowledge_cell name="c"><instances>{connector_entry_xml(e)}</instances></knowledge_cell>'
+    )
+    got = load_knowledge(cell).instances["eth0"]
+    assert params_from_entry(got) == params_from_entry(e)
+    # a missing field is caught by the schema, with the line and element
+    broken = cell.replace(f"<embed_depth>{e.insertion.embed_depth!r}</embed_depth>", "")
+    with pytest.raises(KnowledgeValidationError, match=r"<string>:1: <insertion>"):
+        load_knowledge(broken)
+
+
+@pytest.mark.parametrize(
+    ("wrench_z", "lateral", "depth_frac", "state"),
+    [  # depth as a fraction of d_kappa; press = -wrench_z (module table of insertion_contact)
+        (0.0, 0.0, 0.0, FREE),
+        (-5.0, 0.0, 0.0, SURFACE),  # >= f_meet = 4 N on the face
+        (-1.0, 0.0, 0.5, ENTERED),  # half way in
+        (-16.0, 0.0, 0.5, JAMMED),  # >= jam_force = 15 N short of the bottom
+        (-1.0, 10.0, 0.5, JAMMED),  # lateral >= jam_lateral = 9 N
+        (-7.0, 0.0, 1.0, BOTTOMED),  # >= f_embed = 6 N at d_kappa
+        (-1.0, 0.0, 1.0, ENTERED),  # at depth without the force: not bottomed
+        (0.0, 0.0, 1.3, MISSED),  # past d_kappa + 2 mm
+    ],
+)
+def test_classification_follows_the_contact_model(wrench_z, lateral, depth_frac, state):
+    p = _params("bnc")
+    w = np.r_[lateral, 0.0, wrench_z, 0, 0, 0]
+    got = classify(p, w, depth_frac * p.embed_depth)
+    assert got == state, (CONTACT_STATES[got], CONTACT_STATES[state])
+    kappa = contact_model(p)
+    assert kappa.e[BOTTOMED].tolist() == [1, 1, 1, 1, 1, 0]  # yaw free until locked
+    assert kappa.d[BOTTOMED] == p.embed_depth and kappa.f[SURFACE] == p.meet_force
+
+
+# ------------------------------------------------------------------ phases on scripted states
+def _obs(t, depth, fz=0.0, lateral=0.0, x=None):
+    x = np.r_[0, 0, -depth, 0, 0, 0] if x is None else x
+    return P.Obs(t, x, np.r_[lateral, 0, fz, 0, 0, 0], depth)
+
+
+def test_meet_trips_on_eq_5_11_and_records_the_contact():
+    p, mem = _params("dsub"), P.InsertionMemory()
+    m = P.Meet(p, mem, v=0.01)
+    m.start(_obs(0.0, -0.005))
+    cmd, s = m.step(_obs(0.1, -0.004, fz=-0.5 * p.meet_force))
+    assert s == RUNNING and cmd.v_ff[2] == pytest.approx(-0.01)
+    assert cmd.x_d[2] == pytest.approx(0.005 - 0.001)  # the line moved 1 mm down
+    _, s = m.step(_obs(0.2, 0.0, fz=-p.meet_force))
+    assert s == SUCCESS and mem.depth_meet == 0.0 and mem.state == SURFACE
+
+
+def test_search_runs_until_entered_and_fails_when_missed():
+    p, mem = _params("dsub"), P.InsertionMemory()
+    s = P.Search(p, mem)
+    s.start(_obs(0.0, 0.0, fz=-4.0))
+    for k in range(1, 20):
+        cmd, st = s.step(_obs(0.01 * k, 0.0, fz=-4.0))
+        assert st == RUNNING
+    assert cmd.lam_d[2] == -p.meet_force and cmd.kp_x[2] == 0  # force-controlled z
+    assert np.linalg.norm(cmd.x_d[:2]) > 0  # the pattern moved the reference
+    _, st = s.step(_obs(0.3, p.found_travel, fz=-1.0))
+    assert st == SUCCESS and mem.state == ENTERED
+    s.start(_obs(0.0, 0.0))
+    _, st = s.step(_obs(0.01, p.embed_depth + 0.0025))
+    assert st == FAILURE and "slid past" in s.reason
+
+
+def test_embed_bottoms_out_and_reports_jams():
+    p, mem = _params("hdmi"), P.InsertionMemory()
+    e = P.Embed(p, mem)
+    e.start(_obs(0.0, 0.5 * p.embed_depth))
+    cmd0, _ = e.step(_obs(0.0, 0.5 * p.embed_depth))
+    cmd1, st = e.step(_obs(0.5, 0.6 * p.embed_depth))
+    assert st == RUNNING and cmd1.lam_d[2] < cmd0.lam_d[2] < 0  # the force ramps up
+    _, st = e.step(_obs(0.6, p.embed_depth, fz=-p.embed_force))
+    assert st == SUCCESS and mem.state == BOTTOMED
+    e.start(_obs(0.0, 0.5 * p.embed_depth))
+    for t in (0.0, 0.05, 0.1):
+        _, st = e.step(_obs(t, 0.5 * p.embed_depth, fz=-p.jam_force))
+    assert st == FAILURE and e.reason.startswith("jammed")
+
+
+class _ScriptedPlant:
+    """A plant whose observations come from a script of (depth, fz) per tick."""
+
+    def __init__(self, script):
+        self.script, self.k, self.t, self.command = list(script), 0, 0.0, None
+
+    @property
+    def time(self):
+        return self.t
+
+    def obs(self):
+        depth, fz = self.script[min(self.k, len(self.script) - 1)]
+        return _obs(self.t, depth, fz)
+
+    def step(self, n=1):
+        self.k, self.t = self.k + 1, self.t + 0.01
+
+
+def test_jamming_triggers_deconflict_then_embed_again():
+    p, mem = _params("dsub"), P.InsertionMemory()
+    d, jam = 0.5 * p.embed_depth, -p.jam_force - 1
+    script = (
+        [(d, -5.0)] * 3
+        + [(d, jam)] * 12
+        + [(d, 0.0)] * 12
+        + [(p.embed_depth, -p.embed_force - 1)] * 3
+    )
+    plant = _ScriptedPlant(script)
+    embed = T.insert_tree().children[
+        2
+    ]  # RetryUntilSuccessful(Fallback(Embed, ForceFailure(Deconflict)))
+    tree = T.make_tree(embed, plant, p, mem, record=True)
+    assert T.run_tree(tree, plant, timeout=5.0, control_steps=1) == SUCCESS
+    events = [(ph, ev.split(":")[0].split()[0]) for _, ph, ev in mem.log]
+    assert events == [("Embed", "FAILURE"), ("Deconflict", "SUCCESS"), ("Embed", "SUCCESS")]
+    assert mem.jams == 1
+    names = [n.type for n in tree.tree.nodes]
+    i_dec = names.index("Deconflict")
+    ran = [h.statuses[i_dec] for h in tree.history]
+    assert RUNNING in ran and SUCCESS in ran  # Deconflict ran to completion in between
+
+
+def test_insert_tree_renders_and_round_trips_through_xml():
+    doc = bt.parse_xml(bt.to_xml(T.insert_tree()))
+    built = bt.build(doc, T.insertion_registry())
+    types = [n.type for n in built.nodes]
+    assert types[:3] == ["Sequence", "Meet", "Search"] and "Deconflict" in types
+
+
+# ------------------------------------------------------------------ physics (C MuJoCo bench)
+def _insert_bnc(lock: bool):
+    g = ac.connector_variants("bnc")[0]
+    p = params_from_entry(connector_entry(g))
+    plant, mem = InsertionPlant(make_bench(g)), P.InsertionMemory()
+    leaves = [bt.Leaf("Meet"), bt.Leaf("Search"), bt.Leaf("Embed")]
+    leaves += [bt.Leaf("Lock")] if lock else []
+    tree = T.make_tree(bt.Sequence(*leaves, bt.Leaf("PullTest")), plant, p, mem)
+    return T.run_tree(tree, plant, timeout=20.0), plant, mem
+
+
+def test_locked_bnc_holds_a_pull_and_an_unlocked_one_pulls_out():
+    s, plant, mem = _insert_bnc(lock=False)
+    assert s == FAILURE and "pulled out" in mem.log[-1][2] and not mem.locked
+    s, plant, mem = _insert_bnc(lock=True)
+    assert s == SUCCESS and mem.locked, mem.log
+    assert abs(plant.bench.pose()[5] - ac.TWIST_ANGLE) < math.radians(3)
+    # held by the lugs: the pull loads them (contacts of the port lugs with the sleeve)
+    m, d = plant.bench.model, plant.bench.data
+    lugs = {m.geom(f"port_lug{k}").id for k in range(2)}
+    assert any(c.geom1 in lugs or c.geom2 in lugs for c in d.contact[: d.ncon])
+
+
+@pytest.mark.parametrize("cat", ac.CATEGORIES)
+def test_insert_and_unplug_every_category(cat):
+    r = run_trial(ac.connector_variants(cat)[0], np.r_[-0.004, 0.003, 0, 0, 0, 0])
+    assert r.inserted and r.removed, r.log
+    assert r.ok["Search"] and r.time["Meet"] < r.time["Search"] <= r.time["Embed"]
