@@ -268,3 +268,30 @@ def test_brax_training_wrappers_run_unchanged(sim):
         state = step(state, jnp.zeros((2, 10)))
     np.testing.assert_array_equal(state.info["steps"], [1, 1])
     assert state.obs.shape == (2, env.observation_size)
+
+
+def test_com_velocity_and_angular_momentum_match_mujoco():
+    """CoM velocity and angular momentum about a point vs C MuJoCo's subtree quantities."""
+    from mujoco import mjx
+
+    from bttamp.sim.cassie_measure import CassieIndex, angular_momentum_about, com_state
+
+    model = build_model()
+    data = c_home(model)
+    rng = np.random.default_rng(0)
+    data.qvel[:] = rng.normal(0, 0.5, model.nv)
+    mujoco.mj_forward(model, data)
+    mujoco.mj_subtreeVel(model, data)
+    idx = CassieIndex.build(model)
+    mx, dx = mjx.put_model(model), mjx.put_data(model, data)
+    com, vcom = com_state(mx, dx, idx)
+    pelvis = idx.pelvis
+    np.testing.assert_allclose(com, data.subtree_com[pelvis], atol=1e-6)
+    np.testing.assert_allclose(vcom, data.subtree_linvel[pelvis], atol=1e-5)
+    point = np.array([0.1, -0.05, 0.0])
+    mass = model.body_subtreemass[pelvis]
+    expected = data.subtree_angmom[pelvis] + mass * np.cross(
+        data.subtree_com[pelvis] - point, data.subtree_linvel[pelvis]
+    )  # transfer from the CoM to the point
+    np.testing.assert_allclose(angular_momentum_about(mx, dx, jnp.asarray(point)), expected,
+                               rtol=1e-4, atol=1e-4)  # fmt: skip
