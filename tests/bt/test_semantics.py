@@ -8,6 +8,7 @@ Statuses in the tables: R, S, F, and "-" for "not ticked" (IDLE).
 
 import itertools
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from bt_scripted import HOST_LEAVES, REGISTRY, A, C
@@ -205,6 +206,6 @@ def test_condition_never_runs(engine):
     compiled, tick_scan = engine
     bb = compiled.init_blackboard({"script": bad, "step": 0, "flag": False})
     roots, _, _, errors = tick_scan(
-        compiled.init(bb, table=compiled.lower(tree)), bb, np.zeros(10, bool), np.arange(10.0)
+        compiled.init(bb, table=compiled.lower(tree)), bb, jnp.zeros(10, bool), jnp.arange(10) * 1.0
     )
     assert int(roots[0]) == F and int(errors[0]) & 1  # taken as FAILURE, flagged in BTState.errors
