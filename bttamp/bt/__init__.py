@@ -27,7 +27,6 @@ from bttamp.bt._host import HostLeaf as HostLeaf
 from bttamp.bt._host import HostTree as HostTree
 from bttamp.bt._host import Snapshot as Snapshot
 from bttamp.bt._host import TickError as TickError
-from bttamp.bt._model import ACTION as ACTION_KIND
 from bttamp.bt._model import NodeModel as NodeModel
 from bttamp.bt._model import Registry as Registry
 from bttamp.bt._ports import Array as Array
@@ -81,7 +80,6 @@ from bttamp.bt._xml import to_xml as to_xml
 from bttamp.bt._xml import write_xml as write_xml
 
 __all__ = [
-    "ACTION_KIND",
     "FAILURE",
     "IDLE",
     "RUNNING",
