@@ -75,6 +75,10 @@ def line_motion(world, T_goal, tcp: str, v: float, w: float, allow=(), planner="
 def stomp_motion(world, q_goal, allow=()) -> Track:
     from bttamp.manipulation._motion_plan import plan_joint_path
 
+    hits = world.collisions(np.asarray(q_goal)[None], allow)
+    if hits:  # no path can avoid a collision at the goal itself
+        _, a, b, pen = hits[0]
+        raise SkillError(f"goal configuration collides: {a} with {b} ({pen * 1e3:.1f} mm)")
     times, qs = plan_joint_path(world, q_goal, allow)
     return Track(times, qs, world.time)
 

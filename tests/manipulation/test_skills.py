@@ -108,8 +108,8 @@ def test_cartesian_move_reaches_a_frame_and_reports_unreachable_and_collision(wo
     s, tree = run(world, '<CartesianMove target="under" planner="line"/>')
     assert s == bt.FAILURE and "path collides" in tree.blackboard["reason"]
     assert "floor" in tree.blackboard["reason"]
-    s, tree = run(world, '<CartesianMove target="under"/>')  # STOMP cannot avoid it either
-    assert s == bt.FAILURE and "no collision-free path" in tree.blackboard["reason"]
+    s, tree = run(world, '<CartesianMove target="under"/>')  # no planner can avoid it either
+    assert s == bt.FAILURE and "goal configuration collides" in tree.blackboard["reason"]
 
 
 def test_joint_move_plans_around_the_block_with_stomp_when_the_line_hits_it(world, kin):
@@ -269,8 +269,12 @@ def test_tool_changer_locks_the_driver_from_the_rack_and_refuses_when_not_seated
     assert mech.tool_in_hand(sc, world.data) == K.DRIVER
     gap = world.data.xpos[drv] - world.data.site_xpos[sc.coupling_site]
     assert np.linalg.norm(gap) < 1e-3 and world.data.xpos[drv][2] > T_tool[2, 3] + 0.09
+    s, tree = run(world, '<GripperCommand command="close"/>')  # the driver is in hand
+    assert s == bt.FAILURE and "needs the gripper in hand" in tree.blackboard["reason"]
     s, _ = run(world, '<ToolChanger state="open"/>')
     assert s == bt.SUCCESS and mech.tool_in_hand(sc, world.data) is None
+    s, tree = run(world, '<ToolChanger state="half"/>')
+    assert s == bt.FAILURE and "expected 'lock' or 'open'" in tree.blackboard["reason"]
 
 
 @GL
