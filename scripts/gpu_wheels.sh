@@ -10,7 +10,8 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 WHEELS=(
   mujoco==4.0.1 mujoco-core==4.0.1 mujoco-mjx==3.17.0 mujoco-menagerie==2026.10.4
   etils==1.15.0 absl-py==2.5.1 trimesh==5.2.4 importlib_resources==6.5.2 zipp==4.1.2 fsspec==2026.9.0
-  brax==0.14.2 flax==0.12.12 msgpack==1.2.4 treescope==0.1.11 typing-extensions==4.16.0
+  brax==0.14.2 jaxopt==0.8.5 flax==0.12.12 msgpack==1.2.4 treescope==0.1.11 typing-extensions==4.16.0
+  rich==15.0.0 pygments==2.21.0 markdown-it-py==4.3.0 mdurl==0.1.2 packaging==26.4
   pyyaml==6.0.4 pydantic==2.14.4 pydantic-core==2.50.5 annotated-types==0.8.0 typing-inspection==0.4.5
   tqdm==4.70.1 matplotlib==3.11.2 contourpy==1.4.0 cycler==0.12.1 fonttools==4.69.1
   kiwisolver==1.5.1 pyparsing==3.3.3 python-dateutil==4.0.0 six==1.17.0 pillow==13.0.0
