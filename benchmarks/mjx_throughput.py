@@ -65,6 +65,8 @@ def main():
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument("--batches", type=int, nargs="+", default=[1, 32, 256])
+    p.add_argument("--env-batches", type=int, nargs="*", default=None,
+                   help="batches for CassieEnv.step (default: same as --batches)")  # fmt: skip
     p.add_argument("--steps", type=int, default=100, help="physics steps per timed call")
     p.add_argument("--reps", type=int, default=2)
     p.add_argument("--iterations", type=int, default=4)
@@ -80,9 +82,10 @@ def main():
           f"{cfg.model.timestep * 1e3:g} ms, collision {args.collision}")  # fmt: skip
     print(f"{'batch':>7} {'bare mjx.step/s':>16} {'CassieEnv.step/s':>17} {'env/bare':>9}")
     rows = []
-    for b in args.batches:
+    env_batches = args.batches if args.env_batches is None else args.env_batches
+    for b in sorted(set(args.batches) | set(env_batches)):
         base = bare(env, b, args.steps, args.reps)
-        ours = wrapped(env, b, args.steps, args.reps)
+        ours = wrapped(env, b, args.steps, args.reps) if b in env_batches else float("nan")
         rows.append({"batch": b, "bare_steps_per_s": base, "env_steps_per_s": ours,
                      "ratio": ours / base})  # fmt: skip
         print(f"{b:>7} {base:>16,.0f} {ours:>17,.0f} {ours / base:>9.2f}", flush=True)
