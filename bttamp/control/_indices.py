@@ -41,6 +41,7 @@ class CassieIndices(NamedTuple):
     eq_body: np.ndarray  # (4, 2) int: bodies of the 4 connect equalities
     eq_planar_joint: np.ndarray  # (4,) int: hinge whose axis is the loop's redundant row, or -1
     rod_dof: np.ndarray  # (2,) int: first dof of each achilles-rod ball joint
+    follower_dof: np.ndarray  # (12,) int: tarsus, rod (3), foot-crank, plantar-rod dofs
     rod_axis: np.ndarray  # (2, 3): achilles-rod axis in the rod frame (its free spin)
     eq_anchor: np.ndarray  # (4, 2, 3): anchors in their bodies' frames, m
     body_dof_mask: np.ndarray  # (nbody, nv) bool: dof moves the body (ancestor dofs)
@@ -148,6 +149,19 @@ def cassie_indices(model: mujoco.MjModel) -> CassieIndices:
         foot_radius=float(model.geom_size[geoms[0], 0]),
         eq_body=np.stack([model.eq_obj1id, model.eq_obj2id], axis=1),
         eq_planar_joint=planar,
+        follower_dof=np.concatenate(
+            [
+                np.concatenate(
+                    [
+                        [model.jnt_dofadr[jid(f"{leg}-tarsus")]],
+                        model.jnt_dofadr[jid(f"{leg}-achilles-rod")] + np.arange(3),
+                        [model.jnt_dofadr[jid(f"{leg}-foot-crank")]],
+                        [model.jnt_dofadr[jid(f"{leg}-plantar-rod")]],
+                    ]
+                )
+                for leg in legs
+            ]
+        ),
         rod_dof=np.array(rod_dof),
         rod_axis=np.array(rod_axis),
         eq_anchor=model.eq_data[:, :6].reshape(4, 2, 3).copy(),

@@ -115,6 +115,21 @@ def gravity_bias(idx: CassieIndices, d: mjx.Data, body_mass: jax.Array) -> jax.A
     return GRAVITY * jnp.einsum("b,bv->v", body_mass, jz * mask)
 
 
+def spring_release(idx: CassieIndices, d: mjx.Data, a_loop: jax.Array) -> jax.Array:
+    """(nv,) first-order change of qpos (in qvel coordinates) that relaxes the 4 springs.
+
+    Motors and the floating base stay put; the loop followers (tarsus, rods, foot crank,
+    plantar rod) move so that the closed loops stay closed. Adding ``J @ dq`` to an output
+    gives its value on the rigid (motor-side) model, as Cassie controllers read the legs.
+    """
+    q = d.qpos[jnp.asarray(idx.spring_qpos)].reshape(-1)
+    dq_s = -(q - jnp.asarray(idx.spring_ref).reshape(-1))
+    rows = jnp.concatenate([a_loop, rod_spin_jacobian(idx)])
+    f, sdof = jnp.asarray(idx.follower_dof), jnp.asarray(idx.spring_dof).reshape(-1)
+    dq_f = jnp.linalg.solve(rows[:, f], -rows[:, sdof] @ dq_s)
+    return jnp.zeros(idx.nv).at[sdof].set(dq_s).at[f].set(dq_f)
+
+
 def spring_force(idx: CassieIndices, qpos: jax.Array) -> jax.Array:
     """(nv,) generalized forces of the 4 leg springs, -k (q - q_ref), N m."""
     q = qpos[jnp.asarray(idx.spring_qpos)]

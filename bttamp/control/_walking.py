@@ -34,7 +34,13 @@ from bttamp.control._outputs import (
     virtual_outputs,
     yaw_rotation,
 )
-from bttamp.control._reduced import constraint_map, dof_partition, reduced_model
+from bttamp.control._reduced import (
+    constraint_map,
+    dof_partition,
+    loop_jacobian,
+    reduced_model,
+    spring_release,
+)
 from bttamp.control._swing import swing_reference
 
 
@@ -52,7 +58,8 @@ class WalkingConfig:
     step_width: float = 0.26  # W, lateral foot distance, m
     first_step_fraction: float = 0.5  # the first step (from standing) lasts this many T
     com_height: float = 0.85  # ALIP h, m
-    stance_leg_length: float = 0.88  # hip point to foot point, m
+    hip_height: float = 0.87  # stance hip point above the stance foot point, m
+    freeze_phase: float = 0.85  # the footstep target is held from this phase on
     torso_pitch: float = 0.0  # desired pelvis pitch, rad (+ nose down)
     swing_clearance: float = 0.09  # swing apex height, m
     touchdown_depth: float = 0.02  # swing curve ends this far below the ground, m
@@ -63,9 +70,12 @@ class WalkingConfig:
     max_step: float = 0.65  # max sagittal footstep offset from the stance foot, m
     min_width: float = 0.06  # min lateral footstep offset from the stance foot, m
     max_width: float = 0.55  # max lateral footstep offset from the stance foot, m
-    kp: tuple[float, ...] = (400.0, 150.0, 400.0, 500.0, 400.0, 100.0, 400.0, 300.0, 40.0)
-    kd: tuple[float, ...] = (20.0, 8.0, 20.0, 15.0, 15.0, 4.0, 15.0, 10.0, 1.5)
+    # Gains place each joint near 4 Hz with damping ratio ~0.8 on the diagonal of the
+    # reduced inertia Mbar at the home pose (Kp = I w^2, Kd = 2 zeta I w).
+    kp: tuple[float, ...] = (1400.0, 300.0, 700.0, 1500.0, 650.0, 80.0, 550.0, 300.0, 20.0)
+    kd: tuple[float, ...] = (90.0, 25.0, 45.0, 100.0, 40.0, 5.0, 35.0, 20.0, 0.8)
     ik_damping: float = 1e-6  # Tikhonov term of the output-to-joint map
+    rigid_outputs: bool = True  # leg outputs on the motor side (springs relaxed)
 
     def __post_init__(self):
         if self.law not in ("pd", "passivity"):
@@ -77,8 +87,10 @@ class WalkingConfig:
         for key in ("kp", "kd"):
             if len(getattr(self, key)) != 9:
                 raise ValueError(f"WalkingConfig.{key} needs 9 gains (eq. 3.8 order)")
-        if self.step_period <= 0 or self.com_height <= 0:
-            raise ValueError("WalkingConfig.step_period and com_height must be > 0")
+        for key in ("step_period", "com_height", "hip_height"):
+            value = getattr(self, key)
+            if isinstance(value, (int, float)) and value <= 0:  # traced values are not checked
+                raise ValueError(f"WalkingConfig.{key} must be > 0, got {value}")
 
 
 class WalkCommand(NamedTuple):
@@ -116,6 +128,7 @@ class WalkingController(NamedTuple):
 
 
 _TORSO_SLOTS = jnp.array([True, False, True, False, False, False, False, False, False])
+_STANCE_LEG_SLOT = jnp.arange(9) == 3
 
 
 def _wrap(a):
@@ -257,12 +270,15 @@ def make_walking_controller(
         pol, pol_rate = leg_polar(r_d, (hr @ (ref.vel - v_hip))[:, None])
         _, pol_acc = leg_polar(r_d, (hr @ ref.acc)[:, None])
         q_yaw_st = data.qpos[qadr[st, 1]]
+        # Stance leg length that puts the hip at hip_height above the stance foot.
+        r_st = kin.hip_pos[st] - kin.foot_pos[st]
+        leg_st = jnp.sqrt(cfg.hip_height**2 + r_st[0] ** 2 + r_st[1] ** 2)
         y_d = jnp.stack(
             [
                 0.0,
                 q_yaw_st + _wrap(psi_p - psi),
                 cfg.torso_pitch,
-                cfg.stance_leg_length,
+                leg_st,
                 pol[0],
                 jnp.clip(_wrap(psi - psi_p), -0.35, 0.35),
                 pol[1],
@@ -280,8 +296,12 @@ def make_walking_controller(
         state = switch(state, kin)
         st = state.stance
         perm = perms[st]
-        target = footstep(state, kin, command)
+        s = state.t_step / state.duration
+        target = jnp.where(s < cfg.freeze_phase, footstep(state, kin, command), state.target)
         out = virtual_outputs(idx, kin, data.qpos, st, command.heading)
+        if cfg.rigid_outputs:  # legs read on the motor side (springs relaxed), torso from IMU
+            dq = spring_release(idx, data, loop_jacobian(idx, data))
+            out = out._replace(y=out.y + jnp.where(_TORSO_SLOTS, 0.0, out.jac @ dq))
         y_d, dy_d, ddy_d = desired_outputs(state, kin, data, command, target)
         e = out.y - y_d  # eq. 3.9
         e = e.at[1].set(_wrap(e[1])).at[5].set(_wrap(e[5]))
@@ -291,7 +311,7 @@ def make_walking_controller(
         # velocities through the rigid map (spring oscillations kept out of the D term).
         rate_full = out.jac @ data.qvel
         rate_motor = jy @ data.qvel[perm[:9]]
-        de = jnp.where(_TORSO_SLOTS, rate_full, rate_motor) - dy_d
+        de = jnp.where(_TORSO_SLOTS | _STANCE_LEG_SLOT, rate_full, rate_motor) - dy_d
         jtj = jy.T @ jy + cfg.ik_damping * jnp.eye(9)
         solve = lambda v: jnp.linalg.solve(jtj, jy.T @ v)  # noqa: E731
         e_q, de_q = solve(e), solve(de)
