@@ -30,6 +30,11 @@ from bttamp.sim.arm import ArmSceneConfig, build_arm_spec
 def make(steps: int):
     spec = build_arm_spec(ArmSceneConfig(tools=False, task=False))
     spec.option.iterations, spec.option.ls_iterations = 4, 8
+    for g in list(spec.geoms):  # visual meshes: not simulated, and their files need not travel
+        if g.type == mujoco.mjtGeom.mjGEOM_MESH:
+            spec.delete(g)
+    for mesh in list(spec.meshes):
+        spec.delete(mesh)
     model = spec.compile()
     mx = mjx.put_model(model)
     chain = jk.chain_from_model(model, K.COUPLING_SITE)

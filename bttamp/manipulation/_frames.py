@@ -18,7 +18,6 @@ import mujoco
 import numpy as np
 
 from bttamp.manipulation._trajectory import CartesianPath
-from bttamp.manipulation.knowledge import AbstractMetricStore, SQLiteMetricStore, pose_value
 
 __all__ = ["FrameStore", "pose_to_T", "T_to_pose7"]
 
@@ -48,11 +47,15 @@ class FrameStore:
     """Frames, configurations and trajectories by name, kept in a metric store.
 
     Args:
-      store: the metric store; default an in-memory SQLite one.
+      store: an ``AbstractMetricStore``; default an in-memory ``SQLiteMetricStore``.
     """
 
-    def __init__(self, store: AbstractMetricStore | None = None):
-        self.store = SQLiteMetricStore(":memory:") if store is None else store
+    def __init__(self, store=None):
+        if store is None:  # the knowledge package (xmlschema & co.) only when used
+            from bttamp.manipulation.knowledge import SQLiteMetricStore
+
+            store = SQLiteMetricStore(":memory:")
+        self.store = store
 
     def add_frame(self, name: str, T, parent: str = WORLD, stamp: float = 0.0) -> None:
         """Adds or updates frame ``name`` at pose ``T`` (4, 4) in ``parent``.
@@ -66,6 +69,8 @@ class FrameStore:
             self._record(parent, "frame")
             if name in self.ancestors(parent) or parent == name:
                 raise ValueError(f"frame {name!r} cannot have {parent!r} as parent (a cycle)")
+        from bttamp.manipulation.knowledge import pose_value
+
         p = T_to_pose7(np.asarray(T, float))
         self.store.upsert(name, "frame", pose_value(p[:3], p[3:]), stamp=stamp, frame=parent)
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import mink
 import mujoco
 import numpy as np
 
@@ -73,6 +72,9 @@ class ArmKinematics:
     """
 
     def __init__(self, tol=_TOL, max_iters: int = 200):
+        import mink  # the host IK only (JAX users of this package need not install it)
+
+        self._mink = mink
         spec = build_arm_spec(ArmSceneConfig(tools=False, task=False))
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
@@ -112,6 +114,7 @@ class ArmKinematics:
         unreachable pose).
         """
         T_target = np.asarray(T_target, float)
+        mink = self._mink
         target = mink.SE3.from_rotation_and_translation(
             mink.SO3.from_matrix(T_target[:3, :3]), T_target[:3, 3]
         )
@@ -132,7 +135,9 @@ class ArmKinematics:
         cfg = self._cfg
         cfg.update(q)
         for _ in range(self.max_iters):
-            v = mink.solve_ik(cfg, [self._task], 1.0, "daqp", damping=1e-4, limits=self._limits)
+            v = self._mink.solve_ik(
+                cfg, [self._task], 1.0, "daqp", damping=1e-4, limits=self._limits
+            )
             cfg.integrate_inplace(v, 1.0)
             dp, da = pose_error(self.fk(cfg.q), T_target)
             if dp <= 0.1 * self.tol[0] and da <= 0.1 * self.tol[1]:
