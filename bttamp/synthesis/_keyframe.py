@@ -44,6 +44,7 @@ from bttamp.synthesis._spec import Spec
 
 SMALL, MEDIUM, LARGE = 0, 1, 2
 RESTRICTED, FREE = 0, 1
+_BLOCK = 8192  # system nodes per block of a whole-row scan (temporaries of a few MiB)
 VARIANTS = ("literal", "a", "b", "c")
 
 
@@ -212,8 +213,14 @@ class KeyframeArena(AbstractArena):
 
     Node layout: system nodes (k, wc, r, q) first, in C order of shape
     (K, n_wc, R, Q); then environment nodes (t, wc, r, q) of the same shape; then one dead
-    system node. `blocks[f, wc, wc2]` is the (C^2, C^2) relation "from a keyframe with foot f
-    and width class wc, the next cells n are reachable with a width of class wc2", packed along n.
+    system node.
+
+    Action relation, `rel`: (2 * n_wc * C^2, n_wc * S) uint64, S = ceil(C^2 / 64) words. Row
+    `(f * n_wc + wc) * C^2 + c` is the current cell c with stance foot f and width class wc;
+    its bits, segment w2 (S words) then bit n, say "the next cells n are reachable with a step
+    whose width has class w2". A successor set of env nodes is packed the same way per
+    (target foot, r, q) column, so one system node's cpre is one AND of two rows of
+    `n_wc * S` words (`_meet`).
 
     Args:
       cfg: KeyframeGameConfig.
@@ -223,7 +230,7 @@ class KeyframeArena(AbstractArena):
     def __init__(self, cfg: KeyframeGameConfig, feasible):
         feasible = _check_table(cfg, feasible)
         self.cfg = cfg
-        c2 = cfg.cells**2
+        c, c2 = cfg.cells, cfg.cells**2
         self.c2, self.shape = c2, (cfg.n_keyframes,) + cfg.mem_shape
         self.ns = int(np.prod(self.shape))
         self.n = 2 * self.ns + 1
@@ -231,28 +238,47 @@ class KeyframeArena(AbstractArena):
         self.is_sys = np.zeros(self.n, bool)
         self.is_sys[: self.ns] = True
         self.is_sys[self.dead] = True
-        wc, r, q = cfg.mem_shape
+        n_wc, n_r, n_q = cfg.mem_shape
+        self.rq = n_r * n_q
         self.init = np.array(
-            [np.ravel_multi_index((cfg.init_keyframe, wc - 1, 0, q - 1), self.shape)]
+            [np.ravel_multi_index((cfg.init_keyframe, n_wc - 1, 0, n_q - 1), self.shape)]
         )
-        # feasible widths per (foot, k cells, n cells, width): exists a length, velocity rule
         self.feasible = feasible
-        vel = velocity_rule(cfg)[None, :, None, None, :]  # (1, C lat, 1, 1, C lat)
-        fl = feasible.view(np.uint8)
-        by_w = [(fl[..., 0, w] | fl[..., 1, w] | fl[..., 2, w]).view(bool) & vel for w in range(3)]
-        # (C, C, 2, C, C) -> rows (cell, foot), packed along next cells, then (2, c2, words)
-        pk = lambda m: _pack(m.reshape(c2, 2, c2)).transpose(1, 0, 2)
-        self.words = (c2 + 63) // 64
-        packed = np.zeros((2, wc, wc, c2, self.words), np.uint64)
+        self.seg = (c2 + 63) // 64  # words per width segment
+        self.words = n_wc * self.seg
+        # feasible widths per (k, n): exists a length. The (length, width) axes are 9
+        # contiguous bytes; OR the three lengths of one width, pack along n, then apply the
+        # velocity rule (it depends on the lateral cells only) on the packed words.
+        t9 = feasible.reshape(2 * c2, c2, 9).view(np.uint8)  # rows k = c * 2 + f
+        vel = np.tile(velocity_rule(cfg), (1, c))  # (C lat, c2): next cell n = ns * C + nl
+        velp = _pack(vel)[np.arange(c2) % c]  # (c2 current cells, seg)
+
+        def by_width(ws):
+            m = None
+            for w in ws:
+                for length in range(3):
+                    col = t9[:, :, length * 3 + w]
+                    m = col.copy() if m is None else np.bitwise_or(m, col, out=m)
+            pw = _pack(m.view(bool)).reshape(c2, 2, self.seg) & velp[:, None, :]
+            return pw.transpose(1, 0, 2)  # (2 feet, c2, seg)
+
+        rel = np.zeros((2, n_wc, c2, n_wc, self.seg), np.uint64)
         if cfg.width_rule:
-            packed[:, RESTRICTED, RESTRICTED] = pk(by_w[SMALL])
-            packed[:, FREE, RESTRICTED] = pk(by_w[SMALL] | by_w[LARGE])
-            packed[:, FREE, FREE] = pk(by_w[MEDIUM])
+            small, large = by_width([SMALL]), by_width([LARGE])
+            rel[:, RESTRICTED, :, RESTRICTED] = small
+            rel[:, FREE, :, RESTRICTED] = small | large
+            rel[:, FREE, :, FREE] = by_width([MEDIUM])
         else:
-            packed[:, 0, 0] = pk(by_w[0] | by_w[1] | by_w[2])
-        del by_w
-        self.packed = packed  # (2, wc, wc2, c2, words)
-        self.block_any = packed.any(axis=(-1, -2))
+            rel[:, 0, :, 0] = by_width([SMALL, MEDIUM, LARGE])
+        self.rel = rel.reshape(2 * n_wc * c2, self.words)
+        # per system node (flat index s = ((c * 2 + f) * n_wc + wc) * RQ + rq): its row of
+        # rel, its column of a packed env set, and the word of its last found successor
+        cc, ff, ww, rr = np.unravel_index(np.arange(self.ns), (c2, 2, n_wc, self.rq))
+        self.node_row = (ff * n_wc + ww) * c2 + cc
+        self.node_col = (1 - ff) * self.rq + rr
+        self.node_foot, self.node_rq = ff, rr
+        self.node_base, self.node_cbase = self.node_row * self.words, self.node_col * self.words
+        self.witness = np.zeros(self.ns, np.int64)
         self._env_tables()
 
     # -- environment side ----------------------------------------------------------------------
@@ -327,30 +353,80 @@ class KeyframeArena(AbstractArena):
             self._succ = self.env_successors()
         return self._succ
 
+    def _pack_env(self, ze):
+        """Pack an env node set (shape `self.shape`) as (2 * RQ, words): row foot * RQ + rq."""
+        n_wc = self.shape[1]
+        m = ze.reshape(self.c2, 2, n_wc, self.rq).transpose(1, 3, 2, 0)  # (foot, rq, w2, n)
+        return _pack(m).reshape(2 * self.rq, self.words)
+
+    def _meet(self, nodes, zp, use_witness):
+        """For system nodes, a word of `rel[row] & zp[col]` that is not zero (a successor in z).
+
+        Two cheap probes first, each one gathered word per node: the node's witness word (the
+        word of its last found successor; cpre only) and the first word that is nonzero in
+        some column of zp. Only the nodes both miss (early exit per node) are scanned over
+        whole rows, in blocks of `_BLOCK` nodes (contiguous row copies, AND, any).
+
+        Args:
+          nodes: (m,) int system node indices.
+          zp: (2 * RQ, words) uint64 packed env set (`_pack_env`).
+          use_witness: probe the witness words first (cpre); False scans in word order, so the
+            word found is the first nonzero one (least successor index, argmin).
+
+        Returns:
+          (word (m,) int64, -1 where no successor is in z; val (m,) uint64 that word).
+        """
+        live = np.flatnonzero(zp.any(0))
+        if not live.size:
+            return np.full(nodes.size, -1, np.int64), np.zeros(nodes.size, np.uint64)
+        rel_flat, zp_flat = self.rel.reshape(-1), zp.reshape(-1)
+        base, cbase = self.node_base[nodes], self.node_cbase[nodes]
+        w = self.witness[nodes] if use_witness else np.full(nodes.size, live[0])
+        val = rel_flat[base + w] & zp_flat[cbase + w]
+        todo = np.flatnonzero(val == 0)
+        word = w.copy()
+        word[todo] = -1
+        missed = todo
+        if use_witness and todo.size:  # second probe: the first live word
+            v = rel_flat[base[todo] + live[0]] & zp_flat[cbase[todo] + live[0]]
+            ok = v != 0
+            word[todo[ok]], val[todo[ok]] = live[0], v[ok]
+            todo = todo[~ok]
+        row, col = self.node_row[nodes], self.node_col[nodes]
+        sub_words = live if live.size < self.words // 2 else None
+        for b in range(0, todo.size, _BLOCK):
+            t = todo[b : b + _BLOCK]
+            r, z = self.rel[row[t]], zp[col[t]]
+            if sub_words is not None:
+                r, z = r[:, sub_words], z[:, sub_words]
+            sub = np.bitwise_and(r, z, out=r)
+            nz = sub != 0
+            h = np.flatnonzero(nz.any(1))
+            first = nz[h].argmax(1)
+            word[t[h]] = first if sub_words is None else sub_words[first]
+            val[t[h]] = sub[h, first]
+        if use_witness and missed.size:
+            found = missed[word[missed] >= 0]
+            self.witness[nodes[found]] = word[found]
+        return word, val
+
     def _cpre_sys(self, ze, rows):
-        c2, (n_wc, n_r, n_q) = self.c2, self.shape[1:]
-        kz = ze.reshape(c2, 2, n_wc, n_r * n_q)  # (cell, foot, wc, RQ)
-        out = np.zeros((c2, 2, n_wc, n_r * n_q), bool)
-        rows = None if rows is None else rows.reshape(c2, 2, n_wc, n_r * n_q)
-        for f in range(2):
-            tp = _pack(np.moveaxis(kz[:, 1 - f], 0, -1))  # (wc2, RQ, words)
-            for wc in range(n_wc):
-                sel = slice(None) if rows is None else np.flatnonzero(rows[:, f, wc].any(-1))
-                if rows is not None and not sel.size:
-                    continue
-                acc = None
-                for w2 in range(n_wc):
-                    if not self.block_any[f, wc, w2]:
-                        continue
-                    hit = _any_and(self.packed[f, wc, w2][sel], tp[w2])  # (rows, RQ)
-                    acc = hit if acc is None else acc | hit
-                if acc is not None:
-                    out[sel, f, wc] = acc
-        return out.reshape(self.shape)
+        """(ns,) bool: system nodes with a successor in the env set ze (shape `self.shape`)."""
+        nodes = np.arange(self.ns) if rows is None else np.flatnonzero(rows.reshape(-1))
+        out = np.zeros(self.ns, bool)
+        if nodes.size and ze.any():
+            word, _ = self._meet(nodes, self._pack_env(ze), use_witness=True)
+            out[nodes[word >= 0]] = True
+        return out
 
     def relation_rows(self, f: int, wc: int, w2: int, cells) -> np.ndarray:
-        """Unpacked rows of blocks[f, wc, w2] for the given current cells: (len, C^2) bool."""
-        b = self.packed[f, wc, w2][np.asarray(cells)].view(np.uint8)
+        """Rows of the relation (f, wc) -> width class w2 for the given current cells.
+
+        Returns:
+          (len(cells), C^2) bool over next cells n.
+        """
+        r = (f * self.shape[1] + wc) * self.c2 + np.asarray(cells)
+        b = self.rel[r, w2 * self.seg : (w2 + 1) * self.seg].view(np.uint8)
         return np.unpackbits(b, axis=-1, bitorder="little")[..., : self.c2].astype(bool)
 
     def argmin_successor(self, key, sys):
@@ -372,44 +448,22 @@ class KeyframeArena(AbstractArena):
         return out
 
     def _argmin_sys(self, key):
-        """Least-key env successor of every sys node, by scanning key levels with bitsets."""
-        c2, n_wc = self.c2, self.shape[1]
-        ke = key[self.ns : 2 * self.ns].reshape(c2, 2, *self.shape[1:])
-        best_key = np.full((c2, 2) + self.shape[1:], BIG, dtype=np.int64)
-        best = np.full((c2, 2) + self.shape[1:], -1, dtype=np.int64)
-        levels = np.unique(ke[ke < BIG])
-        for f in range(2):
-            tgt = ke[:, 1 - f]  # (c2, wc2, R, Q)
-            for w2 in range(n_wc):
-                for r in range(self.shape[2]):
-                    for q in range(self.shape[3]):
-                        col = tgt[:, w2, r, q]
-                        for lv in levels:
-                            mask = col == lv
-                            if not mask.any():
-                                continue
-                            mp = _pack(mask)
-                            for wc in range(n_wc):
-                                open_ = np.flatnonzero(best_key[:, f, wc, r, q] > lv)
-                                if not open_.size or not self.block_any[f, wc, w2]:
-                                    continue
-                                hitw = self.packed[f, wc, w2][open_] & mp
-                                has = hitw.any(-1)
-                                rows_ = open_[has]
-                                n_cell = _first_bit(hitw[has])
-                                best_key[rows_, f, wc, r, q] = lv
-                                t = n_cell * 2 + (1 - f)
-                                best[rows_, f, wc, r, q] = self.ns + np.ravel_multi_index(
-                                    (
-                                        t,
-                                        np.full_like(t, w2),
-                                        np.full_like(t, r),
-                                        np.full_like(t, q),
-                                    ),
-                                    self.shape,
-                                )
+        """Least-key env successor of every sys node: for each key level (ascending), the
+        nodes still open that have a successor of key <= level take their first such one."""
+        n_wc = self.shape[1]
+        ke = key[self.ns : 2 * self.ns]
         out = np.full(self.n, -1, dtype=np.int64)
-        out[: self.ns] = best.reshape(-1)
+        todo = np.arange(self.ns)
+        for lv in np.unique(ke[ke < BIG]):
+            if not todo.size:
+                break
+            word, val = self._meet(todo, self._pack_env(ke <= lv), use_witness=False)
+            hit = word >= 0
+            nodes = todo[hit]
+            w2, cell = np.divmod(word[hit] * 64 + _low_bit(val[hit]), 64 * self.seg)
+            t = cell * 2 + (1 - self.node_foot[nodes])
+            out[nodes] = self.ns + (t * n_wc + w2) * self.rq + self.node_rq[nodes]
+            todo = todo[~hit]
         return out
 
     def csr(self):
@@ -461,25 +515,10 @@ class KeyframeArena(AbstractArena):
         return env_goals, sys_goals
 
 
-def _any_and(blk: np.ndarray, tp: np.ndarray) -> np.ndarray:
-    """(rows, cols) bool: row i of packed `blk` (rows, words) meets column j of `tp` (cols, words).
-
-    A loop over words (skipping words empty in every column) keeps the temporaries at
-    (rows, cols); measured faster here than one broadcast `(blk[:, None] & tp).any(-1)`.
-    """
-    acc = np.zeros((blk.shape[0], tp.shape[0]), np.uint64)
-    for w in np.flatnonzero(tp.any(0)):
-        acc |= blk[:, w, None] & tp[None, :, w]
-    return acc != 0
-
-
-def _first_bit(words: np.ndarray) -> np.ndarray:
-    """Index of the lowest set bit of each row of packed uint64 words (rows nonzero)."""
-    nz = words != 0
-    wi = np.argmax(nz, axis=-1)
-    w = words[np.arange(words.shape[0]), wi]
-    low = w & (~w + np.uint64(1))
-    return wi * 64 + np.log2(low.astype(np.float64)).astype(np.int64)
+def _low_bit(words: np.ndarray) -> np.ndarray:
+    """Index (0..63) of the lowest set bit of each nonzero uint64 word."""
+    low = words & (~words + np.uint64(1))
+    return np.log2(low.astype(np.float64)).astype(np.int64)
 
 
 def _first_length(feasible: np.ndarray) -> np.ndarray:
