@@ -50,12 +50,13 @@ class AbstractArena(abc.ABC):
         return ~self.cpre(~z)
 
     @abc.abstractmethod
-    def argmin_successor(self, key: np.ndarray, sys: bool) -> np.ndarray:
+    def argmin_successor(self, key: np.ndarray, sys: bool, rows=None) -> np.ndarray:
         """For every node of one player, its successor of least key.
 
         Args:
           key: (n,) int64 node keys; `BIG` marks nodes never to be chosen.
           sys: choose for system nodes (True) or environment nodes (False).
+          rows: optional (n,) bool; only these nodes are needed (the others may get -1).
 
         Returns:
           (n,) int64 successor index, -1 where the node belongs to the other player, has no
@@ -96,7 +97,7 @@ class GraphArena(AbstractArena):
         out = np.where(self.is_sys, cnt > 0, cnt == self.deg)
         return out if rows is None else out & rows
 
-    def argmin_successor(self, key, sys):
+    def argmin_successor(self, key, sys, rows=None):
         out = np.full(self.n, -1, dtype=np.int64)
         if not self.indices.size:
             return out

@@ -176,7 +176,7 @@ def winning_region(arena: AbstractArena, env_goals, sys_goals, counter=None):
 
 def _strategy(arena: AbstractArena, z, keys, js) -> Strategy:
     g_n = keys.shape[0]
-    move = np.stack([arena.argmin_successor(np.where(z, k, BIG), sys=True) for k in keys])
+    move = np.stack([arena.argmin_successor(np.where(z, k, BIG), sys=True, rows=z) for k in keys])
     move[:, ~z] = -1
     next_goal = np.empty((g_n, arena.n), dtype=np.int64)
     for g in range(g_n):
