@@ -1,5 +1,6 @@
 # Thesis Table 5.4: connector insertion/removal success and cumulative phase times, plus a
 # robustness heat map (position error x angle error). Host run, C MuJoCo bench.
+# Success rates carry Wilson 95 % intervals (table_5_4.csv: ci95_lo, ci95_hi).
 experiment: insertion_table
 run: default
 categories: [dsub, iec, bnc, rj45, hdmi]
@@ -10,6 +11,8 @@ angle_error_deg: 1.0    # per axis, uniform +-
 strategy: spiral        # spiral | lissajous | tilt
 search_pitch: 0.0006    # m per turn
 search_speed: 0.03      # m/s
+timeout: 120.0          # s simulated per skill (Insert, then Unplug)
+phase_params: {}        # PhaseParams overrides by name, e.g. {search_attempts: 8, miss_skip: 0.003}
 heatmap_position: [0.1, 0.3, 0.5, 0.7]
 heatmap_angle_deg: [0.0, 1.5, 3.0]
 heatmap_trials: 1

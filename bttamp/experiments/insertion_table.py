@@ -3,8 +3,11 @@
 Per category, ``trials`` insertions and removals with the hole-position error drawn uniformly
 (radius uniform, direction uniform) up to ``position_error`` x the connector diagonal and each
 orientation error (roll, pitch, yaw) uniform in +-``angle_error_deg``; variants cycle through
-``variants``. Reported per phase: the fraction of trials that completed it and the mean
-cumulative time at its end, beside the thesis table. A robustness heat map sweeps position
+``variants``. Reported per phase: the fraction of trials that completed it with its Wilson
+95 % score interval (``wilson``), and the mean cumulative time at its end, beside the thesis
+table. Phase parameters (``PhaseParams``: gains, speeds, timeouts, attempts) are overridden by
+name in ``phase_params``; the pull test's travel limit comes from each connector's lock
+geometry (``insertion_contact.pull_travel``). A robustness heat map sweeps position
 error x angle error. Runs on the host with C MuJoCo (``bttamp.manipulation.skills``).
 """
 
@@ -37,11 +40,28 @@ class Config(ExperimentConfig):
     strategy: Literal["spiral", "lissajous", "tilt"] = "spiral"
     search_pitch: float = 0.6e-3  # m per spiral turn
     search_speed: float = 0.03  # m/s
-    timeout: float = 60.0  # s per skill (simulated)
+    timeout: float = 120.0  # s per skill (simulated): Insert, then Unplug
+    phase_params: dict[str, int | float] = {}  # PhaseParams overrides by name (defaults documented)
     heatmap_position: list[float] = [0.1, 0.3, 0.5, 0.7]  # fractions of the diagonal
     heatmap_angle_deg: list[float] = [0.0, 1.5, 3.0]
     heatmap_trials: int = 1  # per cell and category
     heatmap_categories: list[str] = ["dsub", "bnc"]
+
+
+def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k/n (default 95 %, z = Phi^-1(0.975)).
+
+        (p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n),  p = k/n
+
+    the bounds are the two proportions whose normal-approximation test at level z just accepts
+    k/n. Returns (lo, hi); (0, 1) for n = 0.
+    """
+    if n == 0:
+        return 0.0, 1.0
+    p, z2 = k / n, z * z
+    c = (p + z2 / (2 * n)) / (1 + z2 / n)
+    h = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return max(0.0, c - h), min(1.0, c + h)
 
 
 def _error(rng, diag, pos_frac, ang):
@@ -60,7 +80,13 @@ def _trials(cfg, cat, n, pos_frac, ang_deg, rng):
     for k in range(n):
         g = connector_variants(cat)[cfg.variants[k % len(cfg.variants)]]
         err = _error(rng, diagonal(g), pos_frac, math.radians(ang_deg))
-        out.append((g.name, err, run_trial(g, err, search, timeout=cfg.timeout)))
+        out.append(
+            (
+                g.name,
+                err,
+                run_trial(g, err, search, timeout=cfg.timeout, phase=cfg.phase_params or None),
+            )
+        )
     return out
 
 
@@ -70,14 +96,16 @@ def run(cfg: Config, out: RunDir) -> dict:
 
     rng = np.random.default_rng(cfg.seed)
     t0 = time.process_time()
-    rows = {k: [] for k in ("category", "variant", "dx_mm", "dy_mm", "dyaw_deg", "jams",
+    rows = {k: [] for k in ("category", "variant", "dx_mm", "dy_mm", "dyaw_deg", "jams", "misses",
                             *[f"{p}_ok" for p in TRIAL_PHASES], *[f"{p}_s" for p in TRIAL_PHASES])}  # fmt: skip
-    table, metrics = {k: [] for k in ("category", "phase", "success", "time_s", "thesis")}, {}
+    cols = ("category", "phase", "n", "success", "ci95_lo", "ci95_hi", "time_s", "thesis")
+    table, metrics = {k: [] for k in cols}, {}
     for cat in cfg.categories:
         res = _trials(cfg, cat, cfg.trials, cfg.position_error, cfg.angle_error_deg, rng)
         for name, err, r in res:
-            for key, v in zip(("category", "variant", "dx_mm", "dy_mm", "dyaw_deg", "jams"),
-                              (cat, name, err[0] * 1e3, err[1] * 1e3, math.degrees(err[5]), r.jams),
+            for key, v in zip(("category", "variant", "dx_mm", "dy_mm", "dyaw_deg", "jams", "misses"),
+                              (cat, name, err[0] * 1e3, err[1] * 1e3, math.degrees(err[5]), r.jams,
+                               r.misses),
                               strict=True):  # fmt: skip
                 rows[key].append(v)
             for p in TRIAL_PHASES:
@@ -90,16 +118,22 @@ def run(cfg: Config, out: RunDir) -> dict:
             ok = np.array([r.ok[p] for _, _, r in res])
             ts = np.array([r.time[p] for _, _, r in res if r.ok[p]])
             th = THESIS.get(cat, {}).get(p)
+            lo, hi = wilson(int(ok.sum()), len(ok))
             table["category"].append(cat)
             table["phase"].append(p)
+            table["n"].append(len(ok))
             table["success"].append(float(ok.mean()))
+            table["ci95_lo"].append(lo)
+            table["ci95_hi"].append(hi)
             table["time_s"].append(float(ts.mean()) if len(ts) else float("nan"))
             table["thesis"].append("" if th is None else f"{th[0]} s {th[1]}%")
             metrics[f"{cat}/{p}/success"] = float(ok.mean())
+            metrics[f"{cat}/{p}/ci95"] = [lo, hi]
             metrics[f"{cat}/{p}/time_s"] = float(ts.mean()) if len(ts) else float("nan")
     out.save_table("trials", rows)
     out.save_table("table_5_4", table)
     metrics["table_cpu_s"] = time.process_time() - t0
+    metrics["trials"] = len(rows["category"])
     heat = _heatmap(cfg, rng, out)
     metrics.update(heat)
     metrics["cpu_s"] = time.process_time() - t0
@@ -138,7 +172,9 @@ def _heatmap(cfg, rng, out) -> dict:
 
 
 def _format(t) -> str:
-    lines = [f"{'category':8s} {'phase':7s} {'success':>8s} {'time s':>7s}  thesis"]
-    for c, p, s, ts, th in zip(*t.values(), strict=True):
-        lines.append(f"{c:8s} {p:7s} {100 * s:7.0f}% {ts:7.2f}  {th}")
+    lines = [f"{'category':8s} {'phase':7s} {'n':>3s} {'success':>8s} {'Wilson 95%':>12s} "
+             f"{'time s':>7s}  thesis"]  # fmt: skip
+    for c, p, n, s, lo, hi, ts, th in zip(*t.values(), strict=True):
+        ci = f"[{100 * lo:.0f}, {100 * hi:.0f}]"
+        lines.append(f"{c:8s} {p:7s} {n:3d} {100 * s:7.0f}% {ci:>12s} {ts:7.2f}  {th}")
     return "\n".join(lines)

@@ -193,8 +193,25 @@ def test_embed_bottoms_out_and_reports_jams():
     cmd0, _ = e.step(_obs(0.0, 0.5 * p.embed_depth))
     cmd1, st = e.step(_obs(0.5, 0.6 * p.embed_depth))
     assert st == RUNNING and cmd1.lam_d[2] < cmd0.lam_d[2] < 0  # the force ramps up
-    _, st = e.step(_obs(0.6, p.embed_depth, fz=-p.embed_force))
+    # at the bottom the lateral probe (+-x, +-y, probe_time each) must find x, y constrained
+    k = p.phase
+    cmd, st = e.step(_obs(0.6, p.embed_depth, fz=-p.embed_force))
+    assert st == RUNNING and cmd.lam_d[0] == k.probe_force and cmd.kp_x[0] == 0
+    t = 0.6
+    while st == RUNNING and t < 0.6 + 4 * k.probe_time + 0.05:
+        t += 0.01
+        cmd, st = e.step(_obs(t, p.embed_depth, fz=-p.meet_force))
     assert st == SUCCESS and mem.state == BOTTOMED
+    assert t == pytest.approx(0.6 + 4 * k.probe_time, abs=0.015)
+    # a tip that slides sideways at the bottom is beside the port: MISSED, recorded as a miss
+    mem.entry_xy = np.r_[1e-3, 2e-3]
+    e.start(_obs(0.0, 0.5 * p.embed_depth))
+    e.step(_obs(0.1, p.embed_depth, fz=-p.embed_force))
+    x_side = np.r_[1.5 * k.probe_travel, 0, -p.embed_depth, 0, 0, 0]
+    _, st = e.step(_obs(0.15, p.embed_depth, fz=-p.meet_force, x=x_side))
+    assert st == FAILURE and "beside the port" in e.reason and mem.state == MISSED
+    assert mem.missed and np.allclose(mem.misses[-1], [1e-3, 2e-3])
+    mem.missed = False
     e.start(_obs(0.0, 0.5 * p.embed_depth))
     for t in (0.0, 0.05, 0.1):
         _, st = e.step(_obs(t, 0.5 * p.embed_depth, fz=-p.jam_force))
@@ -229,9 +246,7 @@ def test_jamming_triggers_deconflict_then_embed_again():
         + [(p.embed_depth, -p.embed_force - 1)] * 3
     )
     plant = _ScriptedPlant(script)
-    embed = T.insert_tree().children[
-        2
-    ]  # RetryUntilSuccessful(Fallback(Embed, ForceFailure(Deconflict)))
+    embed = T.embed_tree()  # RetryUntilSuccessful(Fallback(Embed, ForceFailure(Deconflict)))
     tree = T.make_tree(embed, plant, p, mem, record=True)
     assert T.run_tree(tree, plant, timeout=5.0, control_steps=1) == SUCCESS
     events = [(ph, ev.split(":")[0].split()[0]) for _, ph, ev in mem.log]
@@ -247,7 +262,9 @@ def test_insert_tree_renders_and_round_trips_through_xml():
     doc = bt.parse_xml(bt.to_xml(T.insert_tree()))
     built = bt.build(doc, T.insertion_registry())
     types = [n.type for n in built.nodes]
-    assert types[:3] == ["Sequence", "Meet", "Search"] and "Deconflict" in types
+    assert types[:2] == ["Sequence", "Meet"] and "Deconflict" in types
+    i = types.index("Recover")
+    assert types[i - 2 : i + 2] == ["RetryUntilSuccessful", "Sequence", "Recover", "Search"]
 
 
 # ------------------------------------------------------------------ physics (C MuJoCo bench)

@@ -23,10 +23,16 @@ wrench, travel of the tip past the estimated mouth) with each state's model:
 
 Functions take ``xp`` (``numpy`` or ``jax.numpy``) so one definition serves the host and a
 jitted batch.
+
+Phase parameters (gains, speeds, timeouts, thresholds of the phase policies) are a
+``PhaseParams`` carried by ``ConnectorParams.phase``, with documented defaults; a config
+overrides them by name (``phase_params``). The pull test's travel limit ``pull_travel`` comes
+from the lock's geometry (``pull_travel``: for the BNC bayonet the slot band's width).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import NamedTuple
 
@@ -46,11 +52,14 @@ __all__ = [
     "MISSED",
     "SURFACE",
     "ConnectorParams",
+    "PhaseParams",
     "classify",
     "connector_entry",
     "connector_entry_xml",
     "contact_model",
     "params_from_entry",
+    "phase_params",
+    "pull_travel",
 ]
 
 FREE, SURFACE, ENTERED, JAMMED, BOTTOMED, MISSED, LOCKED = range(7)
@@ -69,6 +78,113 @@ _CATEGORY_TYPE = {"dsub": ConnectorType.DSUB, "iec": ConnectorType.IEC, "bnc": C
 _SIM_LOCK = {"none": LockType.NULL, "tab": LockType.TABBED, "twist": LockType.TWIST}
 
 
+@dataclasses.dataclass(frozen=True)
+class PhaseParams:
+    """Parameters of the phase policies (``insertion_phases``), defaults as documented.
+
+    Compliance gains (eq. 5.6, 5.8): kp_pos 1/s stiff pose gain; kp_weak 1/s weak pose hold
+    under force control; kf_lin m/(N s), kf_rot rad/(N m s) force gains.
+    Meet: meet_speed m/s, meet_timeout s.
+    Search: search_timeout s per search attempt; search_compliant_rot 1: roll and pitch
+    compliant while pressing (the plug face aligns with a tilted port face), 0: stiff; dip m of travel past the mouth that pauses the
+    pattern, dip_time s longest pause, dip_turns turns of the local circle in a dip;
+    search_attempts: Recover + Search + Embed attempts (a miss lifts and resumes the search).
+    Recover: recover_lift m above the mouth before re-centring; recover_speed m/s; miss_skip m,
+    radius around a miss the resumed pattern skips; miss_shift: after a miss at radius rho from
+    the search origin, the origin moves by max(miss_shift rho, miss_skip) away from the miss
+    (the tip fell off the far side of a protruding port, so the port lies the other way) and
+    the pattern restarts there.
+    Embed: embed_rate N/s per N of f_embed (force ramp slope / f_embed); embed_timeout s;
+    jam_time s a JAMMED state must last; stall_time s without 0.1 mm progress; embed_attempts
+    Embed + Deconflict attempts; the bottom-out is verified by a lateral probe (stricter
+    "entered" test: a tip beside a protruding port, e.g. a BNC sleeve slid off the post onto
+    the base, reaches the same depth): probe_force N along +-x, +-y for probe_time s each,
+    MISSED if the tip moves more than probe_travel m (> clearance 0.2 mm + compliance).
+    Deconflict: deconflict_force N wrench taken as zeroed; deconflict_timeout s.
+    Lock/Unlock: turn_speed rad/s; turn_block rad of lag that means blocked; lock_press,
+    unlock_press, push_press in units of f_embed; tab_force N on the RJ45 tab keypoint.
+    PullTest: pull_force N; pull_duration s.
+    Extract: extract_speed m/s; extract_force in units of f_embed (force limit: still locked).
+    """
+
+    kp_pos: float = 15.0
+    kp_weak: float = 0.3
+    kf_lin: float = 0.002
+    kf_rot: float = 2.0
+    meet_speed: float = 0.01
+    meet_timeout: float = 10.0
+    search_timeout: float = 60.0
+    search_compliant_rot: int = 0
+    dip: float = 1.5e-4
+    dip_time: float = 0.6
+    dip_turns: float = 2.0
+    search_attempts: int = 8
+    recover_lift: float = 2e-3
+    recover_speed: float = 0.03
+    miss_skip: float = 3e-3
+    miss_shift: float = 0.5
+    embed_rate: float = 2.0
+    embed_timeout: float = 6.0
+    jam_time: float = 0.1
+    stall_time: float = 1.5
+    embed_attempts: int = 3
+    probe_force: float = 4.0
+    probe_time: float = 0.2
+    probe_travel: float = 0.6e-3
+    deconflict_force: float = 1.0
+    deconflict_timeout: float = 2.0
+    turn_speed: float = 1.5
+    turn_block: float = 0.3
+    lock_press: float = 0.5
+    unlock_press: float = 0.3
+    push_press: float = 1.5
+    tab_force: float = 3.0
+    pull_force: float = 10.0
+    pull_duration: float = 0.5
+    extract_speed: float = 0.01
+    extract_force: float = 3.0
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name == "search_compliant_rot" and v in (0, 1):
+                continue
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"PhaseParams.{f.name} = {v!r}, expected a finite number > 0")
+
+
+def phase_params(overrides=None) -> PhaseParams:
+    """``PhaseParams`` with ``overrides`` (a mapping name -> value, or a ``PhaseParams``).
+
+    Raises:
+      ValueError: an unknown name (the message lists the known ones) or a bad value.
+    """
+    if overrides is None:
+        return PhaseParams()
+    if isinstance(overrides, PhaseParams):
+        return overrides
+    known = {f.name for f in dataclasses.fields(PhaseParams)}
+    bad = sorted(set(overrides) - known)
+    if bad:
+        raise ValueError(f"phase_params: unknown phase parameter(s) {bad}; known: {sorted(known)}")
+    return PhaseParams(**overrides)
+
+
+def pull_travel(g: ac.ConnectorGeometry) -> float:
+    """m, the pull test's travel limit for connector ``g``, from its lock geometry.
+
+    BNC bayonet: a locked sleeve can travel its axial play (slot band width minus lug
+    diameter, 2 c + 0.4 mm) before the band's edge bears on the lug, and not beyond the band
+    width (play + lug diameter) without the sleeve passing through the lug; the limit is the
+    band width. Other locks (RJ45 catch behind its 2 mm lips, friction fits): the lip depth
+    2 mm. An unlocked plug pulls out by the whole engagement (>= 6 mm).
+    """
+    if g.category == "bnc":
+        rl, _, _ = ac._bnc_lug(g)
+        return 2 * rl + 2 * g.clearance + 4e-4  # band1 - band0 of arm_connectors._bnc_plug
+    return 2e-3
+
+
 class ConnectorParams(NamedTuple):
     """Insertion parameters of one connector (schema entry plus derived thresholds).
 
@@ -84,6 +200,9 @@ class ConnectorParams(NamedTuple):
       0.3 mm): on the mounting face the tip cannot pass the mouth.
     depth_tol: m, depth tolerance of the bottom-out (0.1 d_kappa, at most 1 mm).
     miss_margin: m, depth past d_kappa that means the plug missed the port (2 mm).
+    pull_travel: m, pull-test travel beyond which the lock is taken as open (``pull_travel``;
+      default without geometry 0.15 d_kappa, at least 1 mm).
+    phase: ``PhaseParams`` of the phase policies.
     """
 
     name: str
@@ -98,13 +217,18 @@ class ConnectorParams(NamedTuple):
     found_travel: float
     depth_tol: float
     miss_margin: float
+    pull_travel: float = 1e-3
+    phase: PhaseParams = PhaseParams()
 
 
-def params_from_entry(entry) -> ConnectorParams:
+def params_from_entry(entry, phase=None, travel: float | None = None) -> ConnectorParams:
     """Checks a connector's schema entry and returns its ``ConnectorParams``.
 
     Args:
       entry: a ``knowledge.ElectricalConnector`` (e.g. ``KnowledgeCell.instances[name]``).
+      phase: ``PhaseParams`` or a mapping of overrides (``phase_params``); None: defaults.
+      travel: m, pull-test travel limit (``pull_travel(geometry)``); None: 0.15 d_kappa, at
+        least 1 mm.
 
     Raises:
       TypeError: ``entry`` is not an ElectricalConnector.
@@ -146,6 +270,8 @@ def params_from_entry(entry) -> ConnectorParams:
         found_travel=max(0.1 * d, 3e-4),
         depth_tol=min(0.1 * d, 1e-3),
         miss_margin=2e-3,
+        pull_travel=max(0.15 * d, 1e-3) if travel is None else float(travel),
+        phase=phase_params(phase),
     )
 
 

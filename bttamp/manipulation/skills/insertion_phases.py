@@ -7,13 +7,24 @@ contact state, lock, reasons). The behavior-tree leaves of ``insertion_tree`` wr
 | phase | command | SUCCESS | FAILURE |
 | --- | --- | --- | --- |
 | ``Meet`` | linear move along v_dir = -z at ``v`` | eq. 5.11: v_dir . f >= f_meet | past the port / timeout |
-| ``Search`` | press f_meet in z; x, y (or tilt) follow the pattern | depth >= found_travel | pattern done / MISSED |
-| ``Embed`` | force ramp in z, compliant x y and rotations | depth >= d_k - tol and press >= f_embed | JAMMED 0.1 s, stall, MISSED |
-| ``Deconflict`` | zero wrench on every axis, hold the pose | wrench zeroed for 0.1 s | timeout |
+| ``Recover`` | after a failed attempt: lift above the mouth, re-centre on the resumed pattern point | re-centred (first attempt: at once) | pattern exhausted |
+| ``Search`` | press f_meet in z; x, y (or tilt) follow the pattern (resumed after a miss, skipping the missed spot) | depth >= found_travel | pattern done / MISSED |
+| ``Embed`` | force ramp in z, compliant x y and rotations | depth >= d_k - tol and press >= f_embed | JAMMED ``jam_time``, stall, MISSED (recorded) |
+| ``Deconflict`` | zero wrench on every axis, hold the pose | wrench zeroed for 0.1 s | timeout / after a miss |
 | ``Lock`` | by lock type: screw/twist turn, push press, tab/null pass | turned / pressed | turn blocked |
-| ``PullTest`` | pull ``f_pull`` along +z | held (travel < 1 mm) | pulled out |
+| ``PullTest`` | pull ``pull_force`` along +z | held (travel < ``pull_travel``) | pulled out |
 | ``Unlock`` | twist/screw back, tab press (kept on), push press | done | turn blocked |
 | ``Extract`` | move out along +z, compliant lateral | tip 3 mm out of the mouth | force limit (still locked) |
+
+Every gain, speed, timeout and threshold is a field of ``PhaseParams`` (``p.phase``; defaults
+documented there), overridable from the experiment config.
+
+A *miss* (the tip slid off the outside of a protruding port after Search saw it drop: Embed
+then finds MISSED) is recorded in the memory; the Insert tree's outer retry runs ``Recover``,
+which lifts the plug ``recover_lift`` above the mouth, moves the search origin away from the
+miss (``miss_shift``: the tip fell off the far side of the port) and re-centres on the
+restarted pattern; Search resumes there, skipping pattern points within ``miss_skip`` of every
+recorded miss. After a jam Deconflict could not clear, it resumes where it stopped.
 
 Units: m, rad, N, N m, s. Poses (6,) are position and rotation vector in the hole frame.
 """
@@ -36,6 +47,7 @@ from bttamp.manipulation.skills.insertion_contact import (
     LOCKED,
     MISSED,
     ConnectorParams,
+    PhaseParams,
     classify,
 )
 
@@ -51,18 +63,14 @@ __all__ = [
     "Obs",
     "Phase",
     "PullTest",
+    "Recover",
     "Search",
     "SearchConfig",
     "Unlock",
     "hold",
 ]
 
-KP_POS = 15.0  # 1/s, position gain of eq. 5.6
-KF_LIN = 0.002  # m/(N s), force gain of eq. 5.8 (linear axes)
-KF_ROT = 2.0  # rad/(N m s), torque gain of eq. 5.8
-DIP = 1.5e-4  # m, travel past the mouth that pauses the search pattern
-DIP_TIME = 0.6  # s, longest pause per dip
-DIP_TURNS = 2.0  # turns of the local search circle during a dip
+_DEFAULT = PhaseParams()
 _Z = np.zeros(6)
 _LIN, _ROT = np.r_[1.0, 1, 1, 0, 0, 0], np.r_[0.0, 0, 0, 1, 1, 1]
 
@@ -100,6 +108,11 @@ class InsertionMemory:
     x_meet: (6,) pose where the meet tripped; depth_meet: m; state: last contact state;
     locked: lock verified by the pull test; pressing: tab pressed (unlock) N; log: (t, phase,
     event) lines; jams: Deconflict count.
+    search_x0: (6,) search origin; search_clock: s, pattern clock where the search stopped
+    (inf: pattern exhausted); search_path: (n, 3) pattern offsets; entry_xy: (2,) where the last
+    search saw the tip enter; misses: list of (2,) entry points that turned out MISSED;
+    missed: the last embed attempt ended MISSED; resume: Recover re-centred, Search resumes;
+    search_dt: s between pattern points.
     """
 
     x_meet: np.ndarray | None = None
@@ -109,11 +122,19 @@ class InsertionMemory:
     pressing: float = 0.0
     jams: int = 0
     log: list = dataclasses.field(default_factory=list)
+    search_x0: np.ndarray | None = None
+    search_clock: float = 0.0
+    search_path: np.ndarray | None = None
+    entry_xy: np.ndarray | None = None
+    misses: list = dataclasses.field(default_factory=list)
+    missed: bool = False
+    resume: bool = False
+    search_dt: float = 0.01
 
 
-def hold(x, press: float = 0.0) -> Command:
-    """Position hold of pose ``x`` (6,) on every axis."""
-    return Command(np.asarray(x, float).copy(), _Z, _Z, np.full(6, KP_POS), _Z, press)
+def hold(x, press: float = 0.0, kp: float = _DEFAULT.kp_pos) -> Command:
+    """Position hold of pose ``x`` (6,) on every axis (gain ``kp`` 1/s)."""
+    return Command(np.asarray(x, float).copy(), _Z, _Z, np.full(6, kp), _Z, press)
 
 
 class Phase:
@@ -124,6 +145,7 @@ class Phase:
 
     def __init__(self, p: ConnectorParams, mem: InsertionMemory):
         self.p, self.mem, self.reason = p, mem, ""
+        self.k = p.phase
 
     def start(self, obs: Obs) -> None:
         self.t0, self.x0 = obs.t, np.asarray(obs.x, float).copy()
@@ -134,11 +156,11 @@ class Phase:
     def fail(self, obs: Obs, reason: str):
         self.reason = reason
         self.mem.log.append((obs.t, self.NAME, f"FAILURE: {reason}"))
-        return hold(obs.x, self.mem.pressing), FAILURE
+        return hold(obs.x, self.mem.pressing, self.k.kp_pos), FAILURE
 
     def done(self, obs: Obs, what: str = ""):
         self.mem.log.append((obs.t, self.NAME, f"SUCCESS {what}".strip()))
-        return hold(obs.x, self.mem.pressing), SUCCESS
+        return hold(obs.x, self.mem.pressing, self.k.kp_pos), SUCCESS
 
     def state(self, obs: Obs) -> int:
         s = int(classify(self.p, obs.lam, obs.depth))
@@ -153,9 +175,10 @@ class Meet(Phase):
 
     NAME = "Meet"
 
-    def __init__(self, p, mem, v: float = 0.01, timeout: float = 10.0):
+    def __init__(self, p, mem, v: float | None = None, timeout: float | None = None):
         super().__init__(p, mem)
-        self.v, self.timeout = v, timeout
+        self.v = self.k.meet_speed if v is None else v
+        self.timeout = self.k.meet_timeout if timeout is None else timeout
 
     def step(self, obs):
         v_dir = np.r_[0.0, 0.0, -1.0]
@@ -168,7 +191,8 @@ class Meet(Phase):
         if obs.t - self.t0 > self.timeout:
             return self.fail(obs, f"no contact in {self.timeout} s")
         x_d = self.x0 + np.r_[self.v * (obs.t - self.t0) * v_dir, 0, 0, 0]
-        return Command(x_d, np.r_[self.v * v_dir, 0, 0, 0], _Z, np.full(6, KP_POS), _Z), RUNNING
+        kp = np.full(6, self.k.kp_pos)
+        return Command(x_d, np.r_[self.v * v_dir, 0, 0, 0], _Z, kp, _Z), RUNNING
 
 
 @dataclasses.dataclass(frozen=True)
@@ -198,62 +222,80 @@ class SearchConfig:
 
 class Search(Phase):
     """Blind search around the meet point pressing f_meet along -z, until the tip drops past
-    the mouth by ``found_travel`` (contact state ENTERED or deeper)."""
+    the mouth by ``found_travel`` (contact state ENTERED or deeper). After ``Recover`` it resumes
+    the pattern where the last attempt stopped, skipping points within ``miss_skip`` of a miss.
+    """
 
     NAME = "Search"
 
-    def __init__(self, p, mem, cfg: SearchConfig | None = None, timeout: float = 30.0):
+    def __init__(self, p, mem, cfg: SearchConfig | None = None, timeout: float | None = None):
         super().__init__(p, mem)
         self.cfg = SearchConfig() if cfg is None else cfg
-        self.timeout = timeout
+        self.timeout = self.k.search_timeout if timeout is None else timeout
 
-    def start(self, obs):
-        super().start(obs)
+    def _pattern(self):
         c, R = self.cfg, self.p.search_radius
-        self.clock, self.t_last, self.t_dip = 0.0, obs.t, None
         if c.strategy == "spiral":
             db, dr = srch.archimedes_steps(c.pitch, c.speed * c.dt, R)
-            self.path = np.vstack([np.zeros(3), srch.spiral(db, dr, beta0=-math.pi / 4)])
-        elif c.strategy == "lissajous":  # amplitude grows to R over the search time
-            n = int(self.timeout / c.dt)
+            return np.vstack([np.zeros(3), srch.spiral(db, dr, beta0=-math.pi / 4)])
+        n = int(self.timeout / c.dt)
+        if c.strategy == "lissajous":  # amplitude grows to R over the search time
             t = np.arange(n) * c.dt
             T = R / c.speed * 4.0
             eta = np.r_[R, R] / T**c.lissajous_sigma
             xy = srch.lissajous(
                 t, eta, c.lissajous_sigma, np.r_[c.lissajous_omega], np.r_[0, 0.5 * math.pi]
             )
-            self.path = np.c_[xy, np.zeros(n)]
+            return np.c_[xy, np.zeros(n)]
+        return srch.tilt(np.arange(n) * c.dt, c.tilt_angle, c.tilt_omega)
+
+    def start(self, obs):
+        super().start(obs)
+        m = self.mem
+        self.t_last, self.t_dip = obs.t, None
+        if m.resume and m.search_x0 is not None:  # resumed after Recover
+            self.x0, self.clock, self.path = m.search_x0.copy(), m.search_clock, m.search_path
         else:
-            n = int(self.timeout / c.dt)
-            self.path = srch.tilt(np.arange(n) * c.dt, c.tilt_angle, c.tilt_omega)
+            self.clock, self.path = 0.0, self._pattern()
+        m.resume = False
+        m.search_x0, m.search_path, m.search_dt = self.x0.copy(), self.path, self.cfg.dt
+        self.skip = _skipped(self.path, self.x0, m.misses, self.k.miss_skip, self.cfg.strategy)
 
     def step(self, obs):
-        s = self.state(obs)
+        s, k, m = self.state(obs), self.k, self.mem
         if s == MISSED:
+            m.misses.append(obs.x[:2].copy())
             return self.fail(obs, f"slid past the port (depth {obs.depth * 1e3:.1f} mm)")
         if s in (ENTERED, JAMMED, BOTTOMED):
+            m.entry_xy, m.search_clock = obs.x[:2].copy(), self.clock
             return self.done(obs, f"entered at depth {obs.depth * 1e3:.2f} mm")
-        # a dip (DIP, or half of found_travel) pauses the pattern: the tip's lead-in is in the
-        # hole, and a local circle of the pitch's radius centres it; the pattern clock stops
-        dip = obs.depth >= min(0.5 * self.p.found_travel, DIP)
+        # a dip (``dip``, or half of found_travel) pauses the pattern: the tip's lead-in is in
+        # the hole, and a local circle of the pitch's radius centres it; the pattern clock stops
+        dip = obs.depth >= min(0.5 * self.p.found_travel, k.dip)
         if not dip:
             self.t_dip = None
         elif self.t_dip is None:
             self.t_dip, self.x_dip = obs.t, obs.x[:2].copy()
-        dip = dip and obs.t - self.t_dip < DIP_TIME  # an edge that does not let go: move on
+        dip = dip and obs.t - self.t_dip < k.dip_time  # an edge that does not let go: move on
         dt_ctl = obs.t - self.t_last
         self.t_last = obs.t
         if not dip:
             self.clock += dt_ctl
         i = int(self.clock / self.cfg.dt)
+        while i < len(self.path) and self.skip[i]:  # jump over the missed spots
+            i += 1
+            self.clock = i * self.cfg.dt
+        m.search_clock = self.clock
         if i >= len(self.path) or obs.t - self.t0 > self.timeout:
+            m.search_clock = math.inf
             return self.fail(obs, "search pattern exhausted")
         x_d = self.x0.copy()
-        kp_x = np.r_[KP_POS, KP_POS, 0, KP_POS, KP_POS, KP_POS]
+        kr = k.kp_pos if k.search_compliant_rot == 0 or self.cfg.strategy == "tilt" else k.kp_weak
+        kp_x = np.r_[k.kp_pos, k.kp_pos, 0, kr, kr, k.kp_pos]
         if dip:  # the tip's lead-in is in the hole: a local growing Lissajous circle (eq. 5.15)
             t = obs.t - self.t_dip
-            eta = self.cfg.pitch / DIP_TIME
-            w = 2 * math.pi * DIP_TURNS / DIP_TIME
+            eta = self.cfg.pitch / k.dip_time
+            w = 2 * math.pi * k.dip_turns / k.dip_time
             xy = srch.lissajous(
                 np.r_[t], np.r_[eta, eta], 1.0, np.r_[w, w], np.r_[0.5 * math.pi, 0]
             )
@@ -263,66 +305,185 @@ class Search(Phase):
         else:
             x_d[:2] += self.path[i, :2]
         lam_d = np.r_[0, 0, -self.p.meet_force, 0, 0, 0]
-        kp_f = np.r_[2 * KF_LIN, 2 * KF_LIN, KF_LIN, 0, 0, 0]  # parallel: compliant x, y
+        kf_r = 0.0 if kr == k.kp_pos else k.kf_rot  # compliant roll/pitch: the face aligns
+        kp_f = np.r_[2 * k.kf_lin, 2 * k.kf_lin, k.kf_lin, kf_r, kf_r, 0]  # parallel: x, y
         return Command(x_d, _Z, lam_d, kp_x, kp_f), RUNNING
+
+
+def _skipped(path, x0, misses, radius, strategy) -> np.ndarray:
+    """(n,) bool: pattern points within ``radius`` m of a recorded miss (xy, hole frame)."""
+    if not misses or strategy == "tilt":
+        return np.zeros(len(path), bool)
+    xy = x0[:2] + path[:, :2]
+    d = np.linalg.norm(xy[:, None, :] - np.asarray(misses)[None], axis=-1)
+    return d.min(axis=1) < radius
+
+
+class Recover(Phase):
+    """Start of every Search attempt. First attempt: SUCCESS at once. After a failed attempt
+    (a miss, a jam that Deconflict could not clear, or a search failure): lift along +z until
+    the tip is ``recover_lift`` above the mouth (compliant x, y and rotations, so a plug beside
+    a wall slides up along it), then move in x, y to the search pattern point where the search
+    resumes (past the skipped spots) and set ``memory.resume``. FAILURE if the pattern is
+    exhausted."""
+
+    NAME = "Recover"
+
+    def start(self, obs):
+        super().start(obs)
+        m = self.mem
+        self.first = m.search_x0 is None
+        if self.first:
+            return
+        self.stage, self.target = "lift", None
+        if m.missed and m.misses and math.isfinite(m.search_clock):  # re-centre away from it
+            o, q = m.search_x0[:2], m.misses[-1]
+            rho = float(np.linalg.norm(q - o))
+            u = (q - o) / rho if rho > 1e-9 else np.zeros(2)
+            m.search_x0 = m.search_x0.copy()
+            m.search_x0[:2] = o - max(self.k.miss_shift * rho, self.k.miss_skip) * u
+            m.search_clock = 0.0
+        if math.isfinite(m.search_clock):
+            i = int(m.search_clock / m.search_dt)
+            skip = _skipped(m.search_path, m.search_x0, m.misses, self.k.miss_skip, "spiral")
+            while i < len(m.search_path) and skip[i]:
+                i += 1
+            m.search_clock = i * m.search_dt
+            if i < len(m.search_path):
+                self.target = m.search_x0[:2] + m.search_path[i, :2]
+
+    def step(self, obs):
+        m, k = self.mem, self.k
+        if self.first:
+            return self.done(obs, "first attempt")
+        if self.target is None:
+            return self.fail(obs, "search pattern exhausted")
+        if obs.t - self.t0 > (self.p.embed_depth + 0.02) / k.recover_speed + 3.0:
+            return self.fail(obs, "recover timeout")
+        x_d = self.x0.copy()
+        if self.stage == "lift":
+            if obs.depth <= -k.recover_lift:
+                self.stage, self.t_move, self.x_up = "move", obs.t, obs.x.copy()
+            else:
+                x_d = obs.x.copy()
+                x_d[2] = self.x0[2] + k.recover_speed * (obs.t - self.t0)
+                x_d[3:] = self.x0[3:]
+                v_ff = np.r_[0, 0, k.recover_speed, 0, 0, 0]
+                kp_x = np.r_[k.kp_weak, k.kp_weak, k.kp_pos, k.kp_pos, k.kp_pos, k.kp_pos]
+                kp_f = np.r_[k.kf_lin, k.kf_lin, 0, 0, 0, 0]
+                return Command(x_d, v_ff, _Z, kp_x, kp_f), RUNNING
+        x_d = self.x_up.copy()
+        x_d[:2] = self.target
+        if np.linalg.norm(obs.x[:2] - self.target) < 2e-4:
+            m.resume, m.missed = True, False
+            return self.done(obs, f"re-centred after {len(m.misses)} miss(es)")
+        return Command(x_d, _Z, _Z, np.full(6, k.kp_pos), _Z), RUNNING
 
 
 class Embed(Phase):
     """Force ramp along -z (compliant x, y and rotations) until depth >= d_kappa - tol and the
-    pressing force >= f_embed; FAILURE (``reason`` starts with "jammed") on a jam."""
+    pressing force >= f_embed; FAILURE (``reason`` starts with "jammed") on a jam; on MISSED
+    the entry point is recorded as a miss (``memory.misses``)."""
 
     NAME = "Embed"
 
-    def __init__(self, p, mem, rate: float | None = None, timeout: float = 6.0):
+    def __init__(self, p, mem, rate: float | None = None, timeout: float | None = None):
         super().__init__(p, mem)
-        self.rate = 2.0 * p.embed_force if rate is None else rate  # N/s
-        self.timeout = timeout
+        self.rate = self.k.embed_rate * p.embed_force if rate is None else rate  # N/s
+        self.timeout = self.k.embed_timeout if timeout is None else timeout
 
     def start(self, obs):
         super().start(obs)
         self.t_jam, self.best, self.t_best = None, obs.depth, obs.t
+        self.probe = None  # (t_start, direction index, x at the bottom)
+
+    def _miss(self, obs, why):
+        if not self.mem.missed:
+            self.mem.missed = True
+            if self.mem.entry_xy is not None:
+                self.mem.misses.append(self.mem.entry_xy.copy())
+        return self.fail(obs, why)
+
+    def _probe(self, obs):
+        """Lateral probe at the bottom (ENTERED constrains x, y: e_kappa = 110110): press
+        ``probe_force`` along +-x, +-y for ``probe_time`` s each under force control; a tip that
+        moves more than ``probe_travel`` is beside the port, not in it (MISSED)."""
+        k = self.k
+        t0, j, xb = self.probe
+        moved = float(np.linalg.norm(obs.x[:2] - xb[:2]))
+        if moved > k.probe_travel:
+            self.mem.state = MISSED
+            return self._miss(obs, f"lateral probe moved {moved * 1e3:.1f} mm at the bottom: "
+                              "beside the port")  # fmt: skip
+        if obs.t - t0 >= k.probe_time:
+            j, t0 = j + 1, obs.t
+            if j == 4:
+                self.mem.state = BOTTOMED
+                return self.done(obs, f"bottomed at {obs.depth * 1e3:.2f} mm, probe held")
+            self.probe = (t0, j, xb)
+        u = ((1, 0), (-1, 0), (0, 1), (0, -1))[j]
+        lam_d = np.r_[k.probe_force * u[0], k.probe_force * u[1], -self.p.meet_force, 0, 0, 0]
+        w = k.kp_weak
+        kp_x = np.r_[0, 0, 0, w, w, w]
+        kp_f = np.r_[2 * k.kf_lin, 2 * k.kf_lin, k.kf_lin, k.kf_rot, k.kf_rot, k.kf_rot]
+        return Command(xb, _Z, lam_d, kp_x, kp_f), RUNNING
 
     def step(self, obs):
-        p, s = self.p, self.state(obs)
+        p, k = self.p, self.k
+        if self.mem.missed:  # a retry after a miss: the outer retry recovers
+            return self.fail(obs, "missed the port: recover first")
+        if self.probe is not None:
+            return self._probe(obs)
+        s = self.state(obs)
         if s == BOTTOMED:
-            return self.done(obs, f"bottomed at {obs.depth * 1e3:.2f} mm")
+            if k.probe_time <= 0 or k.probe_force <= 0:
+                return self.done(obs, f"bottomed at {obs.depth * 1e3:.2f} mm")
+            self.probe = (obs.t, 0, obs.x.copy())
+            return self._probe(obs)
         if s == MISSED:
-            return self.fail(obs, f"slid past the port (depth {obs.depth * 1e3:.1f} mm)")
+            return self._miss(obs, f"slid past the port (depth {obs.depth * 1e3:.1f} mm)")
         if s == JAMMED:
             self.t_jam = obs.t if self.t_jam is None else self.t_jam
-            if obs.t - self.t_jam >= 0.1:
+            if obs.t - self.t_jam >= k.jam_time:
                 return self.fail(obs, f"jammed at depth {obs.depth * 1e3:.2f} mm")
         else:
             self.t_jam = None
         if obs.depth > self.best + 1e-4:
             self.best, self.t_best = obs.depth, obs.t
-        if obs.t - self.t_best > 1.5:
+        if obs.t - self.t_best > k.stall_time:
             return self.fail(obs, f"jammed: no progress at depth {obs.depth * 1e3:.2f} mm")
         if obs.t - self.t0 > self.timeout:
             return self.fail(obs, f"embed timeout at depth {obs.depth * 1e3:.2f} mm")
         f = min(p.meet_force + self.rate * (obs.t - self.t0), 1.2 * p.jam_force)
         lam_d = np.r_[0, 0, -f, 0, 0, 0]
-        kp_x = np.r_[0.3, 0.3, 0, 0.3, 0.3, 0.3]  # weak pose hold (no drift), force dominates
-        kp_f = np.r_[KF_LIN, KF_LIN, KF_LIN, KF_ROT, KF_ROT, KF_ROT]
+        w = k.kp_weak
+        kp_x = np.r_[w, w, 0, w, w, w]  # weak pose hold (no drift), force dominates
+        kp_f = np.r_[k.kf_lin, k.kf_lin, k.kf_lin, k.kf_rot, k.kf_rot, k.kf_rot]
         return Command(self.x0, _Z, lam_d, kp_x, kp_f), RUNNING
 
 
 class Deconflict(Phase):
     """Commands the opposite of the experienced wrench (zero wrench set point on every axis)
-    while holding the pose weakly, until the wrench is zeroed (thesis §5.5)."""
+    while holding the pose weakly, until the wrench is zeroed (thesis §5.5). After a miss
+    there is nothing to deconflict: FAILURE at once (the outer retry recovers)."""
 
     NAME = "Deconflict"
 
-    def __init__(self, p, mem, f_zero: float = 1.0, timeout: float = 2.0):
+    def __init__(self, p, mem, f_zero: float | None = None, timeout: float | None = None):
         super().__init__(p, mem)
-        self.f_zero, self.timeout = f_zero, timeout
+        self.f_zero = self.k.deconflict_force if f_zero is None else f_zero
+        self.timeout = self.k.deconflict_timeout if timeout is None else timeout
 
     def start(self, obs):
         super().start(obs)
-        self.mem.jams += 1
+        if not self.mem.missed:
+            self.mem.jams += 1
         self.t_ok = None
 
     def step(self, obs):
+        k = self.k
+        if self.mem.missed:
+            return self.fail(obs, "missed the port: nothing to deconflict")
         if np.linalg.norm(obs.lam[:3]) < self.f_zero:
             self.t_ok = obs.t if self.t_ok is None else self.t_ok
             if obs.t - self.t_ok >= 0.1:
@@ -331,24 +492,25 @@ class Deconflict(Phase):
             self.t_ok = None
         if obs.t - self.t0 > self.timeout:
             return self.fail(obs, "wrench not zeroed")
-        kp_f = np.r_[KF_LIN, KF_LIN, KF_LIN, KF_ROT, KF_ROT, KF_ROT]
-        return Command(self.x0, _Z, _Z, np.full(6, 0.3), kp_f), RUNNING
+        kp_f = np.r_[k.kf_lin, k.kf_lin, k.kf_lin, k.kf_rot, k.kf_rot, k.kf_rot]
+        return Command(self.x0, _Z, _Z, np.full(6, k.kp_weak), kp_f), RUNNING
 
 
 class _Turn(Phase):
-    """Yaw turn by ``angle`` rad at ``w`` rad/s pressing ``press`` N (compliant x, y, roll,
-    pitch); FAILURE when the yaw lags the reference by more than 0.3 rad (blocked)."""
+    """Yaw turn by ``angle`` rad at ``turn_speed`` rad/s pressing ``press`` N (compliant x, y,
+    roll, pitch); FAILURE when the yaw lags the reference by more than ``turn_block`` rad."""
 
-    def __init__(self, p, mem, angle: float, press: float, w: float = 1.5):
+    def __init__(self, p, mem, angle: float, press: float):
         super().__init__(p, mem)
-        self.angle, self.press, self.w = angle, press, w
+        self.angle, self.press, self.w = angle, press, self.k.turn_speed
 
     def step(self, obs):
+        k = self.k
         T = abs(self.angle) / self.w
         t = obs.t - self.t0
         yaw_d = self.x0[5] + self.angle * min(t / T, 1.0)
         lag = yaw_d - obs.x[5]
-        if abs(lag) > 0.3:
+        if abs(lag) > k.turn_block:
             return self.fail(obs, f"turn blocked ({math.degrees(lag):.0f} deg behind)")
         if t >= T and abs(lag) < math.radians(2.0):
             return self.done(obs, f"turned {math.degrees(self.angle):.0f} deg")
@@ -358,8 +520,9 @@ class _Turn(Phase):
         x_d[5] = yaw_d
         v_ff = np.r_[0, 0, 0, 0, 0, math.copysign(self.w, self.angle) if t < T else 0.0]
         lam_d = np.r_[0, 0, -self.press, 0, 0, 0]
-        kp_x = np.r_[0.3, 0.3, 0, 0.3, 0.3, KP_POS]
-        kp_f = np.r_[KF_LIN, KF_LIN, KF_LIN, KF_ROT, KF_ROT, 0]
+        w = k.kp_weak
+        kp_x = np.r_[w, w, 0, w, w, k.kp_pos]
+        kp_f = np.r_[k.kf_lin, k.kf_lin, k.kf_lin, k.kf_rot, k.kf_rot, 0]
         return Command(x_d, v_ff, lam_d, kp_x, kp_f, self.mem.pressing), RUNNING
 
 
@@ -371,11 +534,13 @@ class _Press(Phase):
         self.force, self.duration = force, duration
 
     def step(self, obs):
+        k = self.k
         if obs.t - self.t0 >= self.duration:
             return self.done(obs, f"pressed {self.force:.0f} N")
-        kp_f = np.r_[KF_LIN, KF_LIN, KF_LIN, KF_ROT, KF_ROT, KF_ROT]
+        kp_f = np.r_[k.kf_lin, k.kf_lin, k.kf_lin, k.kf_rot, k.kf_rot, k.kf_rot]
         lam_d = np.r_[0, 0, -self.force, 0, 0, 0]
-        return Command(self.x0, _Z, lam_d, np.r_[0.3, 0.3, 0, 0.3, 0.3, 0.3], kp_f), RUNNING
+        w = k.kp_weak
+        return Command(self.x0, _Z, lam_d, np.r_[w, w, 0, w, w, w], kp_f), RUNNING
 
 
 class _Pass(Phase):
@@ -391,11 +556,11 @@ class Lock(Phase):
 
     def __init__(self, p, mem):
         super().__init__(p, mem)
-        L = p.lock
+        L, k = p.lock, self.k
         if L in (LockType.SCREW, LockType.TWIST):
-            self.impl = _Turn(p, mem, p.twist_angle, 0.5 * p.embed_force)
+            self.impl = _Turn(p, mem, p.twist_angle, k.lock_press * p.embed_force)
         elif L == LockType.PUSH:
-            self.impl = _Press(p, mem, 1.5 * p.embed_force)
+            self.impl = _Press(p, mem, k.push_press * p.embed_force)
         else:
             self.impl = _Pass(p, mem)
         self.impl.NAME = self.NAME
@@ -415,13 +580,14 @@ class Unlock(Lock):
 
     NAME = "Unlock"
 
-    def __init__(self, p, mem, tab_force: float = 3.0):
+    def __init__(self, p, mem, tab_force: float | None = None):
         Phase.__init__(self, p, mem)
-        L, self.tab_force = p.lock, tab_force
+        L, k = p.lock, self.k
+        self.tab_force = k.tab_force if tab_force is None else tab_force
         if L in (LockType.SCREW, LockType.TWIST):
-            self.impl = _Turn(p, mem, -p.twist_angle, 0.3 * p.embed_force)
+            self.impl = _Turn(p, mem, -p.twist_angle, k.unlock_press * p.embed_force)
         elif L == LockType.PUSH:
-            self.impl = _Press(p, mem, 1.5 * p.embed_force)
+            self.impl = _Press(p, mem, k.push_press * p.embed_force)
         elif L == LockType.TABBED:
             self.impl = _Press(p, mem, 0.0, 0.3)
         else:
@@ -439,43 +605,53 @@ class Unlock(Lock):
 
 
 class PullTest(Phase):
-    """Pulls ``f_pull`` N along +z for ``duration`` s: SUCCESS (contact state LOCKED) if the
-    plug travels out less than ``max_travel``; FAILURE if it pulls out. Null locks pass."""
+    """Pulls ``pull_force`` N along +z for ``pull_duration`` s: SUCCESS (contact state LOCKED)
+    if the plug travels out less than ``ConnectorParams.pull_travel`` (from the lock geometry:
+    BNC bayonet band width, i.e. axial play plus lug diameter); FAILURE if it pulls out.
+    Null locks pass."""
 
     NAME = "PullTest"
 
-    def __init__(self, p, mem, f_pull: float = 10.0, duration: float = 0.5, max_travel=1e-3):
+    def __init__(self, p, mem, f_pull=None, duration=None, max_travel=None):
         super().__init__(p, mem)
-        self.f_pull, self.duration, self.max_travel = f_pull, duration, max_travel
+        self.f_pull = self.k.pull_force if f_pull is None else f_pull
+        self.duration = self.k.pull_duration if duration is None else duration
+        self.max_travel = p.pull_travel if max_travel is None else max_travel
 
     def step(self, obs):
+        k = self.k
         if self.p.lock == LockType.NULL:
             return self.done(obs, "no lock to test")
-        out = self.x0[2] - obs.x[2]
-        if -out > self.max_travel:
+        out = obs.x[2] - self.x0[2]
+        if out > self.max_travel:
             self.mem.locked = False
-            return self.fail(obs, f"pulled out {-out * 1e3:.1f} mm at {self.f_pull:.0f} N")
+            return self.fail(obs, f"pulled out {out * 1e3:.1f} mm (limit "
+                             f"{self.max_travel * 1e3:.1f} mm) at {self.f_pull:.0f} N")  # fmt: skip
         if obs.t - self.t0 >= self.duration:
             self.mem.locked, self.mem.state = True, LOCKED
-            return self.done(obs, f"held {self.f_pull:.0f} N")
+            return self.done(obs, f"held {self.f_pull:.0f} N, travel {out * 1e3:.2f} mm")
         lam_d = np.r_[0, 0, self.f_pull, 0, 0, 0]
-        kp_x = np.r_[KP_POS, KP_POS, 0, KP_POS, KP_POS, KP_POS]
-        kp_f = np.r_[0, 0, KF_LIN, 0, 0, 0]
+        kp_x = np.r_[k.kp_pos, k.kp_pos, 0, k.kp_pos, k.kp_pos, k.kp_pos]
+        kp_f = np.r_[0, 0, k.kf_lin, 0, 0, 0]
         return Command(self.x0, _Z, lam_d, kp_x, kp_f, self.mem.pressing), RUNNING
 
 
 class Extract(Phase):
-    """Moves out along +z at ``v`` (compliant x, y and rotations) until the tip is 3 mm out of
-    the mouth; FAILURE when the pulling force passes ``force_limit`` (still locked)."""
+    """Moves out along +z at ``extract_speed`` (compliant x, y and rotations) until the tip is
+    3 mm out of the mouth; FAILURE when the pulling force passes ``extract_force`` f_embed
+    (still locked)."""
 
     NAME = "Extract"
 
-    def __init__(self, p, mem, v: float = 0.01, force_limit: float | None = None):
+    def __init__(self, p, mem, v: float | None = None, force_limit: float | None = None):
         super().__init__(p, mem)
-        self.v = v
-        self.force_limit = 3.0 * p.embed_force if force_limit is None else force_limit
+        self.v = self.k.extract_speed if v is None else v
+        self.force_limit = (
+            self.k.extract_force * p.embed_force if force_limit is None else force_limit
+        )
 
     def step(self, obs):
+        k = self.k
         if obs.lam[2] > self.force_limit:
             return self.fail(obs, f"pull force {obs.lam[2]:.1f} N > {self.force_limit:.1f} N: "
                              "still locked")  # fmt: skip
@@ -486,10 +662,13 @@ class Extract(Phase):
         if obs.t - self.t0 > (self.p.embed_depth + 0.01) / self.v + 2.0:
             return self.fail(obs, "extraction timeout")
         x_d = self.x0 + np.r_[0, 0, self.v * (obs.t - self.t0), 0, 0, 0]
-        kp_x = np.r_[0.3, 0.3, KP_POS, 0.3, 0.3, 0.3]
-        kp_f = np.r_[KF_LIN, KF_LIN, 0, KF_ROT, KF_ROT, KF_ROT]
+        w = k.kp_weak
+        kp_x = np.r_[w, w, k.kp_pos, w, w, w]
+        kp_f = np.r_[k.kf_lin, k.kf_lin, 0, k.kf_rot, k.kf_rot, k.kf_rot]
         v_ff = np.r_[0, 0, self.v, 0, 0, 0]
         return Command(x_d, v_ff, _Z, kp_x, kp_f, self.mem.pressing), RUNNING
 
 
-PHASES = {c.NAME: c for c in (Meet, Search, Embed, Deconflict, Lock, PullTest, Unlock, Extract)}
+PHASES = {
+    c.NAME: c for c in (Meet, Recover, Search, Embed, Deconflict, Lock, PullTest, Unlock, Extract)
+}

@@ -3,13 +3,18 @@
 Each phase of ``insertion_phases`` is an action leaf; the state machine's transitions are the
 tree's composition, driven by the classified contact state inside the leaves:
 
-    Insert = Sequence(Meet, Search,
-                      RetryUntilSuccessful(Fallback(Embed, ForceFailure(Deconflict)), 3),
+    Insert = Sequence(Meet,
+                      RetryUntilSuccessful(Sequence(Recover, Search,
+                          RetryUntilSuccessful(Fallback(Embed, ForceFailure(Deconflict)), E)),
+                          S),
                       Lock, PullTest)
     Unplug = Sequence(Unlock, Extract)
 
 so a jam ends Embed with FAILURE, Deconflict zeroes the wrench and Embed runs again (at most
-three attempts). The component skills Meet/Search/Embed/Lock/Unlock are the leaves
+E = ``PhaseParams.embed_attempts`` attempts). A miss (the tip slid off the outside of the port
+after Search saw it drop) ends Embed with MISSED and Deconflict fails at once, so the outer
+retry (S = ``PhaseParams.search_attempts``) runs Recover - lift, re-centre on the pattern - and
+Search resumes past the missed spot. On the first attempt Recover succeeds at once. The component skills Meet/Search/Embed/Lock/Unlock are the leaves
 themselves. The blackboard holds ``plant`` (``InsertionPlant``), ``params``
 (``ConnectorParams``), ``memory`` (``InsertionMemory``) and ``search`` (``SearchConfig``).
 ``run_tree`` ticks a tree every ``control_steps`` physics steps of simulated time.
@@ -24,6 +29,7 @@ from bttamp.manipulation.skills import insertion_phases as ph
 __all__ = [
     "INSERTION_LEAVES",
     "PhaseLeaf",
+    "embed_tree",
     "insert_tree",
     "insertion_registry",
     "make_tree",
@@ -33,6 +39,7 @@ __all__ = [
 
 _DESCRIPTIONS = {
     "Meet": "linear move until the meet force trips (eq. 5.11)",
+    "Recover": "after a failed attempt: lift above the mouth, re-centre on the search pattern",
     "Search": "blind search: spiral (eq. 5.12-5.14), Lissajous (eq. 5.15) or tilt",
     "Embed": "force ramp until the travel and force thresholds (d_kappa, f_embed)",
     "Deconflict": "zero the contact wrench, holding the pose (after a jam)",
@@ -90,12 +97,23 @@ def insertion_registry() -> bt.Registry:
     return reg
 
 
-def insert_tree(strategy: str = "spiral", attempts: int = 3) -> bt.Node:
-    """The Insert skill (module docstring)."""
-    embed = bt.RetryUntilSuccessful(
+def embed_tree(attempts: int = 3) -> bt.Node:
+    """Embed with Deconflict on jams: ``RetryUntilSuccessful(Fallback(Embed,
+    ForceFailure(Deconflict)), attempts)``."""
+    return bt.RetryUntilSuccessful(
         bt.Fallback(bt.Leaf("Embed"), bt.ForceFailure(bt.Leaf("Deconflict"))), attempts
     )
-    return bt.Sequence(bt.Leaf("Meet"), bt.Leaf("Search", strategy=strategy), embed,
+
+
+def insert_tree(strategy: str = "spiral", attempts: int | None = None,
+                search_attempts: int | None = None) -> bt.Node:  # fmt: skip
+    """The Insert skill (module docstring); attempts default to ``PhaseParams``."""
+    d = ph.PhaseParams()
+    attempts = d.embed_attempts if attempts is None else attempts
+    search_attempts = d.search_attempts if search_attempts is None else search_attempts
+    attempt = bt.Sequence(bt.Leaf("Recover"), bt.Leaf("Search", strategy=strategy),
+                          embed_tree(attempts))  # fmt: skip
+    return bt.Sequence(bt.Leaf("Meet"), bt.RetryUntilSuccessful(attempt, search_attempts),
                        bt.Leaf("Lock"), bt.Leaf("PullTest"), name="Insert")  # fmt: skip
 
 

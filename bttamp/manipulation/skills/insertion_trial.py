@@ -11,7 +11,11 @@ from typing import NamedTuple
 import numpy as np
 
 from bttamp.bt import SUCCESS
-from bttamp.manipulation.skills.insertion_contact import connector_entry, params_from_entry
+from bttamp.manipulation.skills.insertion_contact import (
+    connector_entry,
+    params_from_entry,
+    pull_travel,
+)
 from bttamp.manipulation.skills.insertion_control import InsertionPlant
 from bttamp.manipulation.skills.insertion_phases import InsertionMemory, SearchConfig
 from bttamp.manipulation.skills.insertion_tree import insert_tree, make_tree, run_tree, unplug_tree
@@ -25,24 +29,30 @@ TRIAL_PHASES = ("Meet", "Search", "Embed", "Lock", "Unlock", "Unplug")
 class TrialResult(NamedTuple):
     """ok: {phase: bool} phase completed; time: {phase: s} cumulative time at its end
     (insertion phases from the insertion's start, Unlock/Unplug from the removal's start; NaN
-    when not reached); jams: Deconflict count; inserted, removed: bool; log: phase log."""
+    when not reached); jams: Deconflict count; misses: recovered misses (Recover runs after
+    the tip slid off the port); inserted, removed: bool; log: phase log."""
 
     ok: dict
     time: dict
     jams: int
+    misses: int
     inserted: bool
     removed: bool
     log: list
 
 
 def run_trial(g, port_pose, search: SearchConfig | None = None, bench: BenchConfig | None = None,
-              timeout: float = 60.0) -> TrialResult:  # fmt: skip
+              timeout: float = 60.0, phase=None) -> TrialResult:  # fmt: skip
     """Runs Insert then Unplug for connector variant ``g`` with the true port at ``port_pose``
-    (6,) in the estimated hole frame (m, rad)."""
-    p = params_from_entry(connector_entry(g))
+    (6,) in the estimated hole frame (m, rad). ``phase``: ``PhaseParams`` or overrides; the
+    pull-test travel limit comes from ``g``'s lock geometry (``pull_travel``)."""
+    p = params_from_entry(connector_entry(g), phase, travel=pull_travel(g))
     plant = InsertionPlant(make_bench(g, np.asarray(port_pose, float), bench))
     mem = InsertionMemory()
-    inserted = run_tree(make_tree(insert_tree(), plant, p, mem, search), plant, timeout) == SUCCESS
+    strategy = "spiral" if search is None else search.strategy
+    tree = make_tree(insert_tree(strategy, p.phase.embed_attempts, p.phase.search_attempts),
+                     plant, p, mem, search)  # fmt: skip
+    inserted = run_tree(tree, plant, timeout) == SUCCESS
     t_removal = plant.time
     removed = False
     if inserted:
@@ -57,4 +67,4 @@ def run_trial(g, port_pose, search: SearchConfig | None = None, bench: BenchConf
         ok[name] = True
         t[name] = when - (t_removal if name in ("Unlock", "Unplug") else 0.0)
     ok["Lock"] = ok["Lock"] and inserted
-    return TrialResult(ok, t, mem.jams, inserted, removed, list(mem.log))
+    return TrialResult(ok, t, mem.jams, len(mem.misses), inserted, removed, list(mem.log))
