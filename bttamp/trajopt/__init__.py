@@ -1,5 +1,17 @@
-"""bttamp.trajopt: whole-body trajectory optimisation for Cassie (thesis §3.3.6, eq. 3.5-3.7)."""
+"""bttamp.trajopt: whole-body trajectory optimisation for Cassie (thesis §3.3.6, eq. 3.5-3.7).
 
+Stages: casadi RNEA/CRBA of the rigid TO model (_dynamics, _cassie_model, _cassie_functions);
+Hermite-Simpson tables (_collocation); the OWS NLP of eq. 3.5 (_ows, _nlp); MuJoCo re-checks
+(_verify); candidate keyframe transitions from T_SE (_candidates); the parallel, resumable gait
+library and its TO-feasibility table (_library); online interpolation of primitives
+(_interpolate).
+"""
+
+from bttamp.trajopt._candidates import Candidate as Candidate
+from bttamp.trajopt._candidates import CandidateSpec as CandidateSpec
+from bttamp.trajopt._candidates import crossed_leg_cells as crossed_leg_cells
+from bttamp.trajopt._candidates import make_candidates as make_candidates
+from bttamp.trajopt._candidates import wide_step_cells as wide_step_cells
 from bttamp.trajopt._cassie_functions import DEFAULT_COLLISION_PAIRS as DEFAULT_COLLISION_PAIRS
 from bttamp.trajopt._cassie_functions import CassieFunctions as CassieFunctions
 from bttamp.trajopt._cassie_functions import CollisionPair as CollisionPair
@@ -28,6 +40,16 @@ from bttamp.trajopt._dynamics import point_position as point_position
 from bttamp.trajopt._dynamics import point_velocity_acceleration as point_velocity_acceleration
 from bttamp.trajopt._dynamics import quat_to_mat as quat_to_mat
 from bttamp.trajopt._dynamics import rnea as rnea
+from bttamp.trajopt._interpolate import interpolate_primitives as interpolate_primitives
+from bttamp.trajopt._interpolate import primitive_state as primitive_state
+from bttamp.trajopt._library import LIBRARY_VERSION as LIBRARY_VERSION
+from bttamp.trajopt._library import GaitLibrary as GaitLibrary
+from bttamp.trajopt._library import LibraryError as LibraryError
+from bttamp.trajopt._library import feasibility_table as feasibility_table
+from bttamp.trajopt._library import load_library as load_library
+from bttamp.trajopt._library import save_library as save_library
+from bttamp.trajopt._library import solve_chunk as solve_chunk
+from bttamp.trajopt._library import solve_library as solve_library
 from bttamp.trajopt._ows import TABLES as TABLES
 from bttamp.trajopt._ows import Keyframe as Keyframe
 from bttamp.trajopt._ows import OWSConfig as OWSConfig
@@ -43,6 +65,21 @@ from bttamp.trajopt._tree import tree_from_mujoco as tree_from_mujoco
 from bttamp.trajopt._verify import verify_solution as verify_solution
 
 __all__ = [
+    "Candidate",
+    "CandidateSpec",
+    "crossed_leg_cells",
+    "make_candidates",
+    "wide_step_cells",
+    "LIBRARY_VERSION",
+    "GaitLibrary",
+    "LibraryError",
+    "feasibility_table",
+    "load_library",
+    "save_library",
+    "solve_chunk",
+    "solve_library",
+    "interpolate_primitives",
+    "primitive_state",
     "OWSConfig",
     "Keyframe",
     "Transition",

@@ -85,13 +85,17 @@ class OWSConfig:
     max_accel: float = 300.0  # rad/s^2 or m/s^2
     max_step: float = 0.75  # m, kinematic pre-check on the foot-placement distance
     collision_pairs: tuple[CollisionPair, ...] = DEFAULT_COLLISION_PAIRS
+    # eq. 3.7 also at this many points inside each gap between stage points (on the Hermite cubic of the
+    # knots, the curve the dense re-check samples); 3 -> every 1/8 of an interval
+    collision_substeps: int = 3
     tol: float = 1e-3  # IPOPT tol, as in the thesis
     constr_viol_tol: float = 1e-4  # IPOPT absolute constraint violation tolerance
     max_iter: int = 1000
     print_level: int = 0  # IPOPT verbosity (0: quiet)
     linear_solver: str = "mumps"
     knot_position_constraints: bool = True  # stance foot and rods also at every knot
-    expand: bool = True  # expand the NLP to SX (faster evaluations, slower build)
+    expand: bool = True  # expand the NLP to SX (3.6x faster IPOPT, 2.4x slower build)
+    warm_mu_init: float = 1e-3  # IPOPT mu_init of warm-started solves (cold: IPOPT's 0.1)
 
     def __post_init__(self):
         if self.table not in TABLES:
@@ -100,6 +104,8 @@ class OWSConfig:
             raise ValueError("OWSConfig: need 0 < duration_min <= duration_max")
         if self.n_intervals < 2:
             raise ValueError("OWSConfig.n_intervals must be >= 2")
+        if self.collision_substeps < 0:
+            raise ValueError("OWSConfig.collision_substeps must be >= 0")
 
 
 class Keyframe(NamedTuple):
@@ -138,6 +144,8 @@ class OWSSolution(NamedTuple):
     impulse: np.ndarray  # (N_CONTACT,) N s, landing impulse of the new stance foot
     x: np.ndarray | None  # the raw NLP solution vector (warm starts)
     violations: list  # [(constraint group, largest violation)], largest first
+    lam_x: np.ndarray | None = None  # bound multipliers of x (warm starts)
+    lam_g: np.ndarray | None = None  # constraint multipliers (warm starts)
 
 
 def _other(leg: str) -> str:
@@ -206,9 +214,36 @@ class OWSProblem:
         z = ca.reshape(feet[2, :], 4, P)[sw : sw + 2, :]
         nlp.constrain(f"swing_height{j}", z, FOOT_RADIUS, np.inf)
         nlp.constrain(f"self_collision{j}", fns.collision.map(P)(Q), -np.inf, 0.0)  # eq. 3.7
+        between = self._between_knots(Q, V, h)
+        if between is not None:  # eq. 3.7 between the stage points
+            n_b = between.shape[1]
+            nlp.constrain(f"self_collision_between{j}", fns.collision.map(n_b)(between), -np.inf, 0)
         w = quadrature_weights(tab, N)  # times h below
         cost = h * ca.sum2(ca.DM(w).T * ca.sum1((u / U_REF) ** 2))
         return dict(Q=Q, V=V, A=A, U=U, LC=LC, LL=LL, T=T, z=z, cost=cost)
+
+    def _between_knots(self, Q, V, h):
+        """(nq, n) configurations on each interval's Hermite cubic between its stage points.
+
+        The Hermite-Simpson state of an interval is the cubic with the knot values and slopes
+        (``hermite_interpolate``); its stage points sit at ``table.tau``. ``collision_substeps``
+        points are placed evenly inside each gap between consecutive stage points.
+        """
+        n_sub, tau = self.config.collision_substeps, self.table.tau
+        if n_sub == 0:
+            return None
+        s = np.concatenate(
+            [np.linspace(a, b, n_sub + 2)[1:-1] for a, b in zip(tau[:-1], tau[1:], strict=True)]
+        )
+        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+        h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+        k = len(tau) - 1
+        cols = []
+        for i in range(self.config.n_intervals):
+            q0, q1, v0, v1 = Q[:, i * k], Q[:, (i + 1) * k], V[:, i * k], V[:, (i + 1) * k]
+            for c in range(s.size):
+                cols.append(h00[c] * q0 + h10[c] * h * v0 + h01[c] * q1 + h11[c] * h * v1)
+        return ca.horzcat(*cols)
 
     def _foot_target(self, centre):
         """Contact rows (toe x, y, z, heel z, heel y) of a flat foot along +x at ``centre``."""
@@ -221,7 +256,7 @@ class OWSProblem:
         )
         nlp.constrain(f"keyframe_{name}_vel", comv - ca.vertcat(vel, 0.0))
 
-    def _build(self, stance: str):
+    def _build(self, stance: str, warm: bool = False):
         """The NLP for initial stance ``stance``; parameters: start/end keyframes, step."""
         fns, c = self.fns, self.config
         swing = _other(stance)
@@ -262,16 +297,30 @@ class OWSProblem:
             "ipopt.sb": "yes",
             "expand": c.expand,
         }
-        solver = ca.nlpsol(f"ows_{stance}", "ipopt", built["nlp"], opts)
+        if warm:  # start from a neighbour's primal-dual point, near the central path
+            opts.update({
+                "ipopt.warm_start_init_point": "yes",
+                "ipopt.mu_init": c.warm_mu_init,
+                "ipopt.warm_start_bound_push": 1e-6,
+                "ipopt.warm_start_bound_frac": 1e-6,
+                "ipopt.warm_start_slack_bound_push": 1e-6,
+                "ipopt.warm_start_slack_bound_frac": 1e-6,
+                "ipopt.warm_start_mult_bound_push": 1e-6,
+                "ipopt.mu_strategy": "monotone",
+            })  # fmt: skip
+        solver = ca.nlpsol(f"ows_{stance}{'_warm' * warm}", "ipopt", built["nlp"], opts)
         return solver, nlp, built
 
-    def solver(self, stance: str):
-        """The (cached) casadi solver, builder and bounds for initial stance ``stance``."""
+    def solver(self, stance: str, warm: bool = False):
+        """The (cached) casadi solver, builder and bounds for initial stance ``stance``.
+
+        ``warm`` selects the instance with IPOPT's warm-start options (built on first use).
+        """
         if stance not in LEGS:
             raise ValueError(f"Transition.stance: expected one of {LEGS}, got {stance!r}")
-        if stance not in self._solvers:
-            self._solvers[stance] = self._build(stance)
-        return self._solvers[stance]
+        if (stance, warm) not in self._solvers:
+            self._solvers[(stance, warm)] = self._build(stance, warm)
+        return self._solvers[(stance, warm)]
 
     # ------------------------------------------------------------------ initial guess
     def _ik(self, on_ground: tuple[str, ...], lifted: tuple[str, ...]):
@@ -363,8 +412,22 @@ class OWSProblem:
             )
         return ""
 
-    def solve(self, tr: Transition, x0: np.ndarray | None = None) -> OWSSolution:
-        """Solves the OWS NLP for transition ``tr`` (cold start unless ``x0`` is given).
+    def solve(
+        self,
+        tr: Transition,
+        x0: np.ndarray | None = None,
+        warm: OWSSolution | None = None,
+        warm_duals: bool = True,
+    ) -> OWSSolution:
+        """Solves the OWS NLP for transition ``tr``.
+
+        Args:
+          tr: the keyframe transition.
+          x0: a primal guess (raw NLP vector); default the cold-start :meth:`initial_guess`.
+          warm: a neighbouring solution (same stance) to start from; its primal point (and,
+            with ``warm_duals``, its multipliers with IPOPT's warm-start options and a small
+            mu_init) replace the guess. A warm start that fails falls back to no retry: the
+            caller decides (the gait library retries cold).
 
         Never raises for an infeasible or failed solve: ``feasible`` is False and ``reason``
         says why (pre-check, IPOPT status with the most violated constraint group, or the
@@ -373,16 +436,20 @@ class OWSProblem:
         reason = self.precheck(tr)
         if reason:
             return self._failed("pre-check", reason)
-        solver, nlp, built = self.solver(tr.stance)
+        use_duals = warm is not None and warm.x is not None and warm_duals
+        if warm is not None and warm.x is not None:
+            x0 = warm.x
+        solver, nlp, built = self.solver(tr.stance, warm=use_duals)
         p = np.concatenate(
             [tr.start.com_pos, tr.start.com_vel, tr.end.com_pos, tr.end.com_vel, tr.step]
         )
+        args = dict(p=p, lbx=built["lbx"], ubx=built["ubx"], lbg=built["lbg"], ubg=built["ubg"])
+        if use_duals:
+            args.update(lam_x0=warm.lam_x, lam_g0=warm.lam_g)
         try:
-            x0 = self.initial_guess(tr) if x0 is None else x0
+            args["x0"] = self.initial_guess(tr) if x0 is None else x0
             t0 = time.perf_counter()
-            sol = solver(
-                x0=x0, p=p, lbx=built["lbx"], ubx=built["ubx"], lbg=built["lbg"], ubg=built["ubg"]
-            )
+            sol = solver(**args)
             dt = time.perf_counter() - t0
         except RuntimeError as e:  # casadi evaluation errors
             return self._failed("exception", f"solver raised: {e}")
@@ -399,7 +466,10 @@ class OWSProblem:
                 f"most violated: {viol[0][0]} by {viol[0][1]:.3g}"
             )
         )
-        return self._unpack(nlp, x, feasible, reason, status, dt, stats, viol, float(sol["f"]))
+        out = self._unpack(nlp, x, feasible, reason, status, dt, stats, viol, float(sol["f"]))
+        return out._replace(
+            lam_x=np.array(sol["lam_x"]).ravel(), lam_g=np.array(sol["lam_g"]).ravel()
+        )
 
     def _failed(self, status: str, reason: str) -> OWSSolution:
         z = (np.zeros((0, 0)), np.zeros((0, 0)))

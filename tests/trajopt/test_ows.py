@@ -1,14 +1,14 @@
 """OWS NLP (eq. 3.5): a cold-start solve on a coarse mesh, checked independently with MuJoCo.
 
-One module-scoped solve (3 Hermite-Simpson intervals per domain, IPOPT quiet) serves the
-checks; the checks recompute everything with C MuJoCo (bttamp.trajopt.verify_solution), not
-with the casadi functions the NLP was built from.
+One session-scoped solve (conftest: 3 Hermite-Simpson intervals per domain, expanded NLP, IPOPT
+quiet) serves the checks; the checks recompute everything with C MuJoCo
+(bttamp.trajopt.verify_solution), not with the casadi functions the NLP was built from.
 """
 
 import numpy as np
 import pytest
 
-from bttamp.trajopt import Keyframe, OWSConfig, OWSProblem, Transition, verify_solution
+from bttamp.trajopt import Keyframe, OWSConfig, Transition
 
 NOMINAL = Transition(
     start=Keyframe(com_pos=(0.0, -0.05), com_vel=(0.5, 0.0)),
@@ -19,14 +19,14 @@ NOMINAL = Transition(
 
 
 @pytest.fixture(scope="module")
-def problem():
-    return OWSProblem(OWSConfig(n_intervals=3, expand=False, print_level=0))
+def problem(ows_problem):
+    return ows_problem
 
 
 @pytest.fixture(scope="module")
-def solved(problem):
-    sol = problem.solve(NOMINAL)
-    return sol, verify_solution(problem, NOMINAL, sol)
+def solved(nominal_solved, nominal):
+    assert nominal == NOMINAL  # the shared solve (conftest) is of this transition
+    return nominal_solved
 
 
 @pytest.mark.slow
@@ -55,6 +55,20 @@ def test_solution_satisfies_dynamics_defects_boundaries_with_mujoco(solved):
     assert check["collision_margin_stages"] > -1e-3, check  # eq. 3.7 at the stage points
     assert check["stance_drift"] < 1e-3, check  # m, stance toe/heel at every stage point
     assert check["loop_drift"] < 1e-3, check  # m^2, achilles rods
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_dense_between_knot_collision_recheck(solved):
+    """eq. 3.7 holds on the Hermite state curve between knots, not only at stage points.
+
+    With constraints at the stage points alone the 3-interval solve violated l_min by 1.04 cm
+    between knots; the NLP now also constrains 3 points per gap between stage points, and the
+    MuJoCo re-check samples 40 points per interval (none of them a constrained point but the
+    ends and the midpoint).
+    """
+    _, check = solved
+    assert check["collision_margin"] > -1e-3, check  # m
 
 
 @pytest.mark.slow

@@ -1,0 +1,276 @@
+"""The gait library (thesis §3.3.6, §3.5): candidate transitions solved as OWS NLPs, in parallel,
+resumably, saved as one versioned ``.npz``; its feasible set is the synthesizer's TO table.
+
+Solving. Candidates are cut into chunks of consecutive candidates (neighbours in the keyframe
+grid, so each solve is warm-started from the previous feasible solution of its chunk; a warm
+start that fails is retried cold). Chunks run on a ``multiprocessing`` pool, one OWSProblem per
+worker process (built once per stance), and each finished chunk is written atomically to
+``folder/chunk_XXXXX.npz``; a rerun loads finished chunks instead of solving them again, so a
+killed run resumes where it stopped. ``folder/manifest.json`` holds a fingerprint of the
+candidates and OWS settings: a changed library never resumes from stale chunks.
+
+File (``LIBRARY_VERSION``): per candidate ``index`` (n, 7) = (cs, cl, f, ns, nl, l, w),
+``family``, ``params`` (n, 10) boundary conditions (start CoM xy, start vel xy, end CoM xy, end
+vel xy, step xy; m, m/s), ``stance``, ``feasible``, ``reason``, ``status``, ``solve_time`` (s
+wall), ``iterations``, ``warm`` (warm-started and kept), ``cost``, ``durations`` (n, 2) s, and the
+trajectories ``q``, ``v``, ``u``, ``lam`` (n, 2 domains, dim, stage points; NaN where infeasible).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import multiprocessing as mp
+import pathlib
+import time
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from bttamp.trajopt._candidates import Candidate
+from bttamp.trajopt._cassie_functions import N_CONTACT
+from bttamp.trajopt._collocation import mesh_size
+from bttamp.trajopt._ows import TABLES, OWSConfig, OWSProblem, OWSSolution
+
+__all__ = ["LIBRARY_VERSION", "GaitLibrary", "solve_library", "load_library", "save_library"]
+__all__ += ["feasibility_table", "LibraryError", "solve_chunk"]
+
+LIBRARY_VERSION = 1
+NQ, NU = 18, 10  # rigid Cassie TO model (cassie_to_model)
+
+
+class LibraryError(RuntimeError):
+    """A library folder or file does not match what is asked of it."""
+
+
+class GaitLibrary(NamedTuple):
+    """The arrays of a solved gait library (module docstring); n candidates."""
+
+    index: np.ndarray  # (n, 7) int
+    family: np.ndarray  # (n,) str
+    params: np.ndarray  # (n, 10)
+    stance: np.ndarray  # (n,) int, 0 left, 1 right
+    feasible: np.ndarray  # (n,) bool
+    reason: np.ndarray  # (n,) str
+    status: np.ndarray  # (n,) str
+    solve_time: np.ndarray  # (n,) s
+    iterations: np.ndarray  # (n,) int
+    warm: np.ndarray  # (n,) bool
+    cost: np.ndarray  # (n,)
+    durations: np.ndarray  # (n, 2) s
+    q: np.ndarray  # (n, 2, nq, P)
+    v: np.ndarray  # (n, 2, nv, P)
+    u: np.ndarray  # (n, 2, nu, P) N m
+    lam: np.ndarray  # (n, 2, N_CONTACT, P) N
+    n_intervals: int
+    table: str
+
+
+def _params(tr) -> np.ndarray:
+    return np.concatenate([tr.start.com_pos, tr.start.com_vel, tr.end.com_pos, tr.end.com_vel,
+                           tr.step]).astype(float)  # fmt: skip
+
+
+def _fingerprint(cands: Sequence[Candidate], config: OWSConfig, chunk_size: int) -> str:
+    h = hashlib.sha256(f"v{LIBRARY_VERSION}|{chunk_size}|{config!r}".encode())
+    for c in cands:
+        h.update(repr((c.family, c.index, tuple(_params(c.transition)), c.transition.stance,
+                       c.tse_reason)).encode())  # fmt: skip
+    return h.hexdigest()
+
+
+# ---------------------------------------------------------------- one chunk (in a worker)
+_WORKER: dict = {}
+
+
+def _init_worker(config: OWSConfig) -> None:
+    _WORKER["problem"] = OWSProblem(config)
+
+
+def _empty(config: OWSConfig, n: int) -> dict[str, np.ndarray]:
+    P = mesh_size(TABLES[config.table], config.n_intervals)
+    nan = lambda *s: np.full(s, np.nan)
+    return dict(
+        feasible=np.zeros(n, bool), reason=np.full(n, "", dtype=object),
+        status=np.full(n, "", dtype=object), solve_time=np.zeros(n), iterations=np.zeros(n, int),
+        warm=np.zeros(n, bool), cost=nan(n), durations=nan(n, 2), q=nan(n, 2, NQ, P),
+        v=nan(n, 2, NQ, P), u=nan(n, 2, NU, P), lam=nan(n, 2, N_CONTACT, P),
+    )  # fmt: skip
+
+
+def solve_chunk(problem, cands: Sequence[Candidate]) -> dict[str, np.ndarray]:
+    """Solves consecutive candidates, each warm-started from the last feasible one (same stance).
+
+    ``problem`` is anything with OWSProblem's ``solve(tr, warm=...)`` and ``config``.
+    """
+    out = _empty(problem.config, len(cands))
+    last: dict[str, OWSSolution] = {}
+    for i, c in enumerate(cands):
+        t0 = time.perf_counter()
+        if c.tse_reason:
+            sol, warm = problem._failed("pre-check", c.tse_reason), False
+        else:
+            prev = last.get(c.transition.stance)
+            sol, warm = None, prev is not None
+            if warm:
+                sol = problem.solve(c.transition, warm=prev, warm_duals=False)
+            if sol is None or not sol.feasible:  # cold start (or retry a failed warm start)
+                cold = problem.solve(c.transition)
+                warm = False if (cold.feasible or sol is None) else warm
+                sol = cold if (cold.feasible or sol is None) else sol
+            if sol.feasible:
+                last[c.transition.stance] = sol
+        out["solve_time"][i] = time.perf_counter() - t0
+        out["feasible"][i], out["reason"][i], out["status"][i] = (
+            sol.feasible,
+            sol.reason,
+            sol.status,
+        )
+        out["iterations"][i], out["warm"][i] = sol.iterations, warm
+        if sol.x is not None:
+            out["cost"][i], out["durations"][i] = sol.cost, sol.durations
+            for j in range(2):
+                out["q"][i, j], out["v"][i, j] = sol.q[j], sol.v[j]
+                out["u"][i, j], out["lam"][i, j] = sol.u[j], sol.lam[j]
+    return out
+
+
+def _run_chunk(args):
+    k, cands = args
+    return k, solve_chunk(_WORKER["problem"], cands)
+
+
+# ---------------------------------------------------------------- the whole library
+def _save_npz(path: pathlib.Path, arrays: dict) -> None:
+    from bttamp.results import atomic_write_bytes
+
+    buf = io.BytesIO()
+    np.savez(buf, **{k: (np.asarray(v, dtype=str) if np.asarray(v).dtype == object
+                         else np.asarray(v)) for k, v in arrays.items()})  # fmt: skip
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def solve_library(
+    candidates: Sequence[Candidate],
+    config: OWSConfig,
+    folder: str | pathlib.Path,
+    workers: int = 0,
+    chunk_size: int = 8,
+    problem=None,
+    progress: bool = True,
+) -> GaitLibrary:
+    """Solves every candidate (resuming from ``folder``'s finished chunks) and assembles them.
+
+    Args:
+      candidates: e.g. from ``make_candidates``; order them so neighbours are adjacent.
+      config: OWS settings (every worker builds ``OWSProblem(config)``).
+      folder: chunk files and manifest; created if missing.
+      workers: processes (0: ``os.cpu_count()``); 1 solves in this process.
+      chunk_size: candidates per chunk (unit of warm starting, parallelism and resuming).
+      problem: with ``workers == 1``, an existing OWSProblem-like object to use (tests).
+      progress: a tqdm bar over chunks.
+    """
+    folder = pathlib.Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    fp = _fingerprint(candidates, config, chunk_size)
+    manifest = folder / "manifest.json"
+    if manifest.exists():
+        old = json.loads(manifest.read_text())
+        if old.get("fingerprint") != fp:
+            raise LibraryError(
+                f"{manifest}: the folder holds chunks of a different library (candidates, OWS "
+                "settings or chunk_size changed); use a new folder or delete it"
+            )
+    else:
+        manifest.write_text(
+            json.dumps(
+                {
+                    "fingerprint": fp,
+                    "n": len(candidates),
+                    "chunk_size": chunk_size,
+                    "version": LIBRARY_VERSION,
+                }
+            )
+        )
+    chunks = [candidates[i : i + chunk_size] for i in range(0, len(candidates), chunk_size)]
+    path = lambda k: folder / f"chunk_{k:05d}.npz"
+    todo = [(k, c) for k, c in enumerate(chunks) if not path(k).exists()]
+    workers = workers or mp.cpu_count()
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(chunks), initial=len(chunks) - len(todo), disable=not progress,
+               desc="gait library chunks")  # fmt: skip
+    if todo and workers == 1:
+        prob = OWSProblem(config) if problem is None else problem
+        for k, c in todo:
+            _save_npz(path(k), solve_chunk(prob, c))
+            bar.update()
+    elif todo:
+        ctx = mp.get_context("spawn")  # casadi/jax state does not survive fork safely
+        with ctx.Pool(min(workers, len(todo)), _init_worker, (config,)) as pool:
+            for k, res in pool.imap_unordered(_run_chunk, todo):
+                _save_npz(path(k), res)
+                bar.update()
+    bar.close()
+    parts = []
+    for k in range(len(chunks)):
+        with np.load(path(k)) as z:
+            parts.append({n: z[n] for n in z.files})
+    cat = {n: np.concatenate([p[n] for p in parts]) for n in parts[0]}
+    return GaitLibrary(
+        index=np.array([c.index for c in candidates], dtype=int).reshape(-1, 7),
+        family=np.array([c.family for c in candidates], dtype=str),
+        params=np.array([_params(c.transition) for c in candidates]).reshape(-1, 10),
+        stance=np.array([0 if c.transition.stance == "left" else 1 for c in candidates]),
+        n_intervals=config.n_intervals,
+        table=config.table,
+        **cat,
+    )
+
+
+def save_library(lib: GaitLibrary, path: str | pathlib.Path) -> None:
+    """Writes ``lib`` as a versioned .npz (atomically)."""
+    d = lib._asdict()
+    d["version"] = np.asarray(LIBRARY_VERSION)
+    _save_npz(pathlib.Path(path), d)
+
+
+def load_library(path: str | pathlib.Path) -> GaitLibrary:
+    """Reads a library file, checking its version."""
+    with np.load(path) as z:
+        version = int(z["version"]) if "version" in z.files else -1
+        if version != LIBRARY_VERSION:
+            raise LibraryError(f"{path}: gait library version {version}, this code reads "
+                               f"version {LIBRARY_VERSION}")  # fmt: skip
+        d = {n: z[n] for n in z.files if n != "version"}
+    d["n_intervals"], d["table"] = int(d["n_intervals"]), str(d["table"])
+    return GaitLibrary(**d)
+
+
+def feasibility_table(lib: GaitLibrary, cells: int, mirror: bool = True) -> dict[str, np.ndarray]:
+    """The synthesizer's TO-feasibility table ``feasible[cs, cl, f, ns, nl, l, w]``.
+
+    Shape (C, C, 2, C, C, 3, 3) with C = ``cells`` (``KeyframeGameConfig.cells``). An entry is
+    True when it has at least one candidate and every candidate mapped to it is feasible
+    (several start states of one cell must all be feasible for the cell transition to be).
+    ``mirror``: a left-stance result also fills the right-stance entry (the rigid TO model is
+    mirror-symmetric and cells are stance-relative), unless that entry has its own candidates.
+
+    Returns ``{"feasible": bool table, "candidates": int table (number of candidates per entry)}``.
+    """
+    shape = (cells, cells, 2, cells, cells, 3, 3)
+    if lib.index.size and (lib.index.max(axis=0) >= np.array(shape)).any():
+        raise LibraryError(f"feasibility_table: library indices exceed the table shape {shape}")
+    count = np.zeros(shape, int)
+    bad = np.zeros(shape, int)
+    idx = tuple(lib.index.T)
+    np.add.at(count, idx, 1)
+    np.add.at(bad, idx, (~lib.feasible).astype(int))
+    if mirror:
+        for f in (0, 1):
+            own = count[:, :, 1 - f] > 0
+            count[:, :, 1 - f] = np.where(own, count[:, :, 1 - f], count[:, :, f])
+            bad[:, :, 1 - f] = np.where(own, bad[:, :, 1 - f], bad[:, :, f])
+    return {"feasible": (count > 0) & (bad == 0), "candidates": count}

@@ -1,0 +1,246 @@
+"""Gait library: candidates from T_SE, resumable chunked solving (killed midway), the versioned
+file, the synthesizer's TO-feasibility table, online interpolation, and warm starts."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from bttamp.trajopt import (
+    CandidateSpec,
+    GaitLibrary,
+    LibraryError,
+    OWSConfig,
+    crossed_leg_cells,
+    feasibility_table,
+    interpolate_primitives,
+    load_library,
+    make_candidates,
+    primitive_state,
+    save_library,
+    solve_chunk,
+    solve_library,
+    wide_step_cells,
+)
+from bttamp.trajopt._ows import OWSProblem
+
+SPEC = CandidateSpec()
+
+# A stand-in OWS problem with a closed-form "solution" (so the resume machinery is tested
+# without IPOPT): feasible iff the step's lateral component is negative (no crossed step);
+# q rows are linear in time (v = dq/dt), with slopes from the boundary parameters. It sleeps to make a kill midway likely.
+FAKE = textwrap.dedent(
+    """
+    import time, numpy as np
+    from bttamp.trajopt import OWSConfig
+    from bttamp.trajopt._ows import OWSProblem, OWSSolution
+    from bttamp.trajopt._collocation import mesh_size
+    from bttamp.trajopt._ows import TABLES
+
+    class FakeProblem:
+        def __init__(self, config, delay=0.0):
+            self.config, self.delay, self.calls = config, delay, 0
+        _failed = OWSProblem._failed
+        def solve(self, tr, warm=None, warm_duals=False, x0=None):
+            self.calls += 1
+            time.sleep(self.delay)
+            P = mesh_size(TABLES[self.config.table], self.config.n_intervals)
+            p = np.r_[tr.start.com_pos, tr.start.com_vel, tr.end.com_pos, tr.end.com_vel, tr.step]
+            pp, t = np.r_[p, p[:8]], np.linspace(0, 0.3, P)
+            q, v = np.outer(pp, t), np.outer(pp, np.ones(P))  # v = dq/dt: a consistent curve
+            z, zv = (q, q + 1), (v, v)
+            ok = tr.step[1] < 0
+            return OWSSolution(ok, "" if ok else "fake: crossed", "fake", 0.0, 3, 1.0,
+                               np.array([0.3, 0.3]), (t, t), z, zv, zv,
+                               (q[:10], q[:10]), (q[:5], q[:5]), (q[:2], q[:2]), np.zeros(5),
+                               p, [], None, None)
+    """
+)
+
+
+def _candidates():
+    cross = make_candidates(SPEC, crossed_leg_cells(SPEC)[:4], "crossed", crossed_lateral=True)
+    wide = make_candidates(SPEC, wide_step_cells(SPEC)[:3], "wide")
+    return cross + wide
+
+
+def test_candidate_counts_and_boundaries_follow_t_se():
+    import jax.numpy as jnp
+
+    from bttamp.templates import cell_centre, cell_of
+
+    assert len(crossed_leg_cells(SPEC)) == 729  # thesis §3.5: 9 x 9 x 9
+    assert len(wide_step_cells(SPEC)) == 6  # 3 zero-velocity lateral cells x 2 wide widths
+    sag, lat = SPEC.partitions()
+    latc = SPEC.crossed_lateral_partition()
+    for c in _candidates():
+        cs, cl, f, ns, nl, ln, w = c.index
+        tr = c.transition
+        s = -1.0 if f == 0 else 1.0  # stance_sign: the CoM sits to -y of a left foot
+        dx, vx = (float(x) for x in cell_centre(sag, cs))
+        assert np.allclose(tr.start.com_pos[0], dx) and np.allclose(tr.start.com_vel[0], vx)
+        dl, vl = s * tr.start.com_pos[1], s * tr.start.com_vel[1]
+        assert int(cell_of(lat, jnp.asarray(dl), jnp.asarray(vl))) == cl
+        if c.family == "crossed":
+            assert vl < 0  # pushed toward the stance foot (crossed lateral partition)
+            assert int(cell_of(latc, jnp.asarray(dl), jnp.asarray(vl))) in range(latc.n_cells)
+            assert s * tr.step[1] < 0  # the swing foot lands across the stance foot
+        else:
+            assert s * tr.step[1] > 0
+        # end lateral state is in cell nl of the *new* stance frame (sign flips)
+        dl1, vl1 = -s * tr.end.com_pos[1], -s * tr.end.com_vel[1]
+        assert int(cell_of(lat, jnp.asarray(dl1), jnp.asarray(vl1))) == nl
+        assert np.allclose(tr.end.com_pos[0], float(cell_centre(sag, ns)[0]))
+        assert tr.step[0] == SPEC.step_lengths[ln]
+
+
+def test_bad_candidate_cell_names_the_field():
+    with pytest.raises(ValueError, match="ns out of"):
+        make_candidates(SPEC, [(0, 0, 0, 99, 1, 1)], "x")
+
+
+@pytest.mark.timeout(120)
+def test_resume_after_kill_reuses_finished_chunks(tmp_path):
+    """A run killed midway leaves finished chunks; the rerun solves only the rest and gives
+    the same library as one uninterrupted run."""
+    script = tmp_path / "run.py"
+    folder = tmp_path / "lib"
+    script.write_text(
+        FAKE
+        + textwrap.dedent(
+            f"""
+            import sys
+            from bttamp.trajopt import CandidateSpec, make_candidates, crossed_leg_cells
+            from bttamp.trajopt import wide_step_cells, solve_library
+            spec = CandidateSpec()
+            c = (make_candidates(spec, crossed_leg_cells(spec)[:4], "crossed", True)
+                 + make_candidates(spec, wide_step_cells(spec)[:3], "wide"))
+            prob = FakeProblem(OWSConfig(n_intervals=3), delay=float(sys.argv[1]))
+            lib = solve_library(c, prob.config, {str(folder)!r}, workers=1, chunk_size=2,
+                                problem=prob, progress=False)
+            print("CALLS", prob.calls)
+            """
+        )
+    )
+    env = dict(os.environ, MENAGERIE_ROOT=os.environ.get("MENAGERIE_ROOT", ""))
+    proc = subprocess.Popen([sys.executable, str(script), "0.5"], env=env)
+    deadline = time.time() + 90
+    while not list(folder.glob("chunk_*.npz")) and time.time() < deadline:
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = sorted(folder.glob("chunk_*.npz"))
+    assert 1 <= len(done) < 4, done  # killed midway: some, not all, of the 4 chunks
+    mtimes = {p.name: p.stat().st_mtime_ns for p in done}
+    out = subprocess.run([sys.executable, str(script), "0"], env=env, capture_output=True,
+                         text=True, check=True)  # fmt: skip
+    calls = int(out.stdout.split("CALLS")[1])
+    n_done = sum(min(2, 7 - 2 * int(p.name[6:11])) for p in done)
+    assert calls == 7 - n_done  # only the unfinished candidates were solved again
+    for p in done:  # finished chunks untouched
+        assert (folder / p.name).stat().st_mtime_ns == mtimes[p.name]
+    # same result as an uninterrupted run
+    ns = {}
+    exec(FAKE, ns)
+    prob = ns["FakeProblem"](OWSConfig(n_intervals=3))
+    ref = solve_library(_candidates(), prob.config, tmp_path / "ref", workers=1, chunk_size=2,
+                        problem=prob, progress=False)  # fmt: skip
+    res = solve_library(_candidates(), prob.config, folder, workers=1, chunk_size=2,
+                        problem=prob, progress=False)  # fmt: skip
+    assert prob.calls == 7  # the second call loaded every chunk of `folder`
+    np.testing.assert_array_equal(res.feasible, ref.feasible)
+    np.testing.assert_array_equal(res.q, ref.q)
+    np.testing.assert_array_equal(res.reason, ref.reason)
+    # a different library in the same folder is refused, not mixed
+    with pytest.raises(LibraryError, match="different library"):
+        solve_library(_candidates()[:3], prob.config, folder, workers=1, chunk_size=2,
+                      problem=prob, progress=False)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def fake_library(tmp_path_factory):
+    ns = {}
+    exec(FAKE, ns)
+    prob = ns["FakeProblem"](OWSConfig(n_intervals=3))
+    return solve_library(_candidates(), prob.config, tmp_path_factory.mktemp("lib"), workers=1,
+                         chunk_size=3, problem=prob, progress=False)  # fmt: skip
+
+
+def test_file_round_trip_and_version(fake_library, tmp_path):
+    save_library(fake_library, tmp_path / "g.npz")
+    back = load_library(tmp_path / "g.npz")
+    for name, a in fake_library._asdict().items():
+        np.testing.assert_array_equal(np.asarray(getattr(back, name)), np.asarray(a), name)
+    z = dict(np.load(tmp_path / "g.npz"))
+    z["version"] = np.asarray(99)
+    np.savez(tmp_path / "old.npz", **z)
+    with pytest.raises(LibraryError, match="version 99"):
+        load_library(tmp_path / "old.npz")
+
+
+def test_feasibility_table_shape_and_semantics(fake_library):
+    lib = fake_library
+    c = SPEC.cells
+    t = feasibility_table(lib, c, mirror=False)
+    assert t["feasible"].shape == (c, c, 2, c, c, 3, 3) and t["feasible"].dtype == bool
+    assert t["feasible"].sum() <= lib.feasible.sum()
+    for i in range(len(lib.feasible)):
+        entry = tuple(lib.index[i])
+        same = np.all(lib.index == lib.index[i], axis=1)
+        assert t["feasible"][entry] == bool(lib.feasible[same].all())  # every one feasible
+        assert t["candidates"][entry] == same.sum()
+    assert not t["feasible"][:, :, 1].any()  # left-stance candidates only
+    m = feasibility_table(lib, c, mirror=True)
+    np.testing.assert_array_equal(m["feasible"][:, :, 1], m["feasible"][:, :, 0])
+    from bttamp.synthesis import KeyframeArena, KeyframeGameConfig
+
+    KeyframeArena(KeyframeGameConfig(n_pos=SPEC.n_pos, n_vel=SPEC.n_vel), m["feasible"])
+
+
+def test_interpolation_reproduces_and_blends_primitives(fake_library):
+    lib = fake_library
+    ok = np.flatnonzero(lib.feasible)
+    i = int(ok[0])
+    P = lib.q.shape[-1]
+    q, v, ids, w = interpolate_primitives(lib, lib.params[i], 0, 1.0)
+    np.testing.assert_allclose(q, lib.q[i, 1, :, 0], atol=1e-12)  # phase 1: domain 2 starts
+    np.testing.assert_allclose(v, lib.v[i, 1, :, 0], atol=1e-12)
+    assert list(ids) == [i] and w[0] == 1.0
+    # phase 0.5 of 3 intervals is the midpoint stage of interval 1: the HS midpoint value
+    # differs from the cubic only by the Hermite midpoint defect, zero for these affine rows
+    qs, vs = primitive_state(lib, i, 0.5)
+    np.testing.assert_allclose(qs, lib.q[i, 0, :, 3], atol=1e-12)
+    np.testing.assert_allclose(vs, lib.v[i, 0, :, 3], atol=1e-12)
+    np.testing.assert_allclose(primitive_state(lib, i, 0.0)[0], lib.q[i, 0, :, 0], atol=1e-12)
+    # between two primitives: a convex combination of their states
+    mid = 0.5 * (lib.params[ok[0]] + lib.params[ok[1]])
+    q, v, ids, w = interpolate_primitives(lib, mid, 0, 0.7, k=2)
+    states = [primitive_state(lib, int(j), 0.7)[0] for j in ids]
+    np.testing.assert_allclose(q, w[0] * states[0] + w[1] * states[1])
+    assert np.isclose(w.sum(), 1.0) and np.all(w > 0)
+    with pytest.raises(ValueError, match="phase"):
+        primitive_state(lib, i, 2.5)
+    assert P == 7  # 3 Hermite-Simpson intervals
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_real_chunk_warm_start_and_precheck(ows_problem, nominal_solved, nominal):
+    """A neighbour warm-started from the nominal solution converges in fewer iterations than
+    that cold start; a candidate T_SE rejects is reported infeasible with its reason."""
+    sol0, _ = nominal_solved
+    near = nominal._replace(step=(0.32, -0.26))
+    warm = ows_problem.solve(near, warm=sol0, warm_duals=False)
+    assert warm.feasible, warm.reason
+    assert warm.iterations < sol0.iterations
+    from bttamp.trajopt import Candidate
+
+    bad = Candidate("x", (0,) * 7, near, "T_SE: no sagittal contact switch (§3.3.1)")
+    out = solve_chunk(ows_problem, [bad])
+    assert not out["feasible"][0] and "T_SE" in out["reason"][0]
+    assert isinstance(ows_problem, OWSProblem) and GaitLibrary is not None
