@@ -8,5 +8,6 @@ so ``bttamp list`` stays fast.
 EXPERIMENTS: dict[str, str] = {
     "push_demo": "bttamp.experiments.push_demo",
     "riekf_walk": "bttamp.experiments.riekf_walk",
+    "gait_library": "bttamp.experiments.gait_library",
     "insertion_table": "bttamp.experiments.insertion_table",
 }

@@ -95,6 +95,7 @@ class OWSConfig:
     linear_solver: str = "mumps"
     knot_position_constraints: bool = True  # stance foot and rods also at every knot
     expand: bool = True  # expand the NLP to SX (3.6x faster IPOPT, 2.4x slower build)
+    mu_init: float = 0.1  # IPOPT mu_init of cold starts (IPOPT's default)
     warm_mu_init: float = 1e-3  # IPOPT mu_init of warm-started solves (cold: IPOPT's 0.1)
 
     def __post_init__(self):
@@ -293,6 +294,7 @@ class OWSProblem:
             "ipopt.print_level": c.print_level,
             "ipopt.linear_solver": c.linear_solver,
             "ipopt.mu_strategy": "adaptive",
+            "ipopt.mu_init": c.mu_init,
             "print_time": False,
             "ipopt.sb": "yes",
             "expand": c.expand,
