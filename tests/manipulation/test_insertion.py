@@ -33,6 +33,8 @@ from bttamp.manipulation.skills.insertion_contact import (
     connector_entry_xml,
     contact_model,
     params_from_entry,
+    phase_params,
+    pull_travel,
 )
 from bttamp.manipulation.skills.insertion_control import InsertionPlant
 from bttamp.manipulation.skills.insertion_trial import run_trial
@@ -295,3 +297,60 @@ def test_insert_and_unplug_every_category(cat):
     r = run_trial(ac.connector_variants(cat)[0], np.r_[-0.004, 0.003, 0, 0, 0, 0])
     assert r.inserted and r.removed, r.log
     assert r.ok["Search"] and r.time["Meet"] < r.time["Search"] <= r.time["Embed"]
+
+
+# ------------------------------------------------------------------ lock geometry, parameters
+def test_bnc_pull_limit_is_the_bayonet_band_width_of_the_compiled_sleeve():
+    g = ac.connector_variants("bnc")[0]
+    m = make_bench(g).model
+    # a sleeve segment the lug passes while twisting is cut in two: the band between the pieces
+    cut = [k for k in range(12) if f"plug_sl{k}_1" in {m.geom(i).name for i in range(m.ngeom)}]
+    assert len(cut) == 6  # 3 segments of the 90 deg sweep per slot, two slots
+    lo, hi = m.geom(f"plug_sl{cut[0]}_0"), m.geom(f"plug_sl{cut[0]}_1")
+    band = (hi.pos[2] - hi.size[2]) - (lo.pos[2] + lo.size[2])
+    assert pull_travel(g) == pytest.approx(band, abs=1e-9)
+    lug = 2 * m.geom("port_lug0").size[0]
+    assert band - lug == pytest.approx(2 * g.clearance + 4e-4)  # the axial play
+    p = params_from_entry(connector_entry(g), travel=pull_travel(g))
+    assert p.pull_travel == pytest.approx(band) and p.pull_travel > 1.1e-3  # measured play
+
+
+def test_phase_params_override_by_name_and_bad_ones_are_named():
+    p = params_from_entry(connector_entry(ac.connector_variants("dsub")[0]), {"pull_force": 12.0})
+    assert p.phase.pull_force == 12.0 and p.phase.kp_pos == P.PhaseParams().kp_pos
+    assert P.PullTest(p, P.InsertionMemory()).f_pull == 12.0
+    with pytest.raises(ValueError, match=r"unknown phase parameter\(s\) \['pull_forc'\]"):
+        phase_params({"pull_forc": 1.0})
+    with pytest.raises(ValueError, match=r"PhaseParams.embed_timeout = -1.0"):
+        phase_params({"embed_timeout": -1.0})
+    tree = T.insert_tree(attempts=2, search_attempts=5)
+    assert tree.children[1].type == "RetryUntilSuccessful"
+
+
+def test_wilson_interval_solves_its_defining_equation():
+    from scipy.optimize import brentq
+
+    from bttamp.experiments.insertion_table import wilson
+
+    z = 1.959963984540054
+    for k, n in ((0, 5), (3, 5), (5, 5), (24, 25), (48, 50)):
+        lo, hi = wilson(k, n)
+        ph_ = k / n
+
+        def f(p, ph_=ph_, n=n):  # the bounds: |p_hat - p| = z sqrt(p (1 - p) / n)
+            return (ph_ - p) ** 2 - z * z * p * (1 - p) / n
+
+        ref_lo = 0.0 if k == 0 else brentq(f, 1e-12, ph_ - 1e-12)
+        ref_hi = 1.0 if k == n else brentq(f, ph_ + 1e-12, 1 - 1e-12)
+        assert lo == pytest.approx(ref_lo, abs=1e-9) and hi == pytest.approx(ref_hi, abs=1e-9)
+    assert wilson(0, 0) == (0.0, 1.0)
+
+
+def test_a_sleeve_slid_off_the_post_is_caught_and_recovered():
+    # 7 mm off: the sleeve slides off the BNC post onto the base at the bottom-out depth; the
+    # lateral probe finds it beside the post, Recover lifts and re-centres, the search resumes
+    r = run_trial(ac.connector_variants("bnc")[0], np.r_[0.0, 0.007, 0, 0, 0, 0])
+    events = [ev for _, _, ev in r.log]
+    assert any("beside the port" in ev for ev in events), r.log
+    assert any(ev.startswith("SUCCESS re-centred") for ev in events), r.log
+    assert r.misses >= 1 and r.inserted and r.ok["Lock"] and r.removed, r.log
