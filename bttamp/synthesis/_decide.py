@@ -95,30 +95,45 @@ def synthesize_keyframe(cfg: KeyframeGameConfig, feasible, counterstrategy=True)
 def export_tables(arena: KeyframeArena, sol: Solution) -> KeyframeTables:
     """Turn the arena strategy into KeyframeTables (actions with length and width classes)."""
     cfg, st = arena.cfg, sol.strategy
-    g_n = st.move.shape[0]
+    g_n, ns_ = st.move.shape[0], arena.ns
     shape = (g_n,) + arena.shape
-    mv = st.move[:, : arena.ns].reshape(shape)
-    ok = mv >= 0
-    t, wc2, _, _ = np.unravel_index(np.where(ok, mv - arena.ns, 0), arena.shape)
-    k = np.broadcast_to(np.arange(arena.shape[0]).reshape(1, -1, 1, 1, 1), shape)
-    wc = np.broadcast_to(np.arange(arena.shape[1]).reshape(1, 1, -1, 1, 1), shape)
-    c = cfg.cells
-    cs, cl, f = k // 2 // c, k // 2 % c, k % 2
-    ns, nl = t // 2 // c, t // 2 % c
-    feas = arena.feasible[cs, cl, f, ns, nl]  # shape + (3 lengths, 3 widths)
-    small_ok = feas[..., SMALL].any(-1)
+    n_wc, rq, c2 = arena.shape[1], arena.rq, arena.c2
+    mv = st.move[:, :ns_].reshape(-1)
+    sel = np.flatnonzero(mv >= 0)  # only the moves of winning system nodes
+    env = mv[sel] - ns_  # env node ((t * n_wc + wc2) * R + r) * Q + q
+    t, wc2 = env // (n_wc * rq), env // rq % n_wc
+    node = sel % ns_  # sys node ((k * n_wc + wc) * R + r) * Q + q
+    k, wc = node // (n_wc * rq), node // rq % n_wc
+    # feasible (length, width) pairs of each chosen step, 9 bytes: index length * 3 + width
+    f9 = arena.feasible.reshape(-1, 9).view(np.uint8)[k * c2 + t // 2]  # (m, 9)
+    fw = lambda w: f9[:, w] | f9[:, 3 + w] | f9[:, 6 + w]  # some length has width w
     if cfg.width_rule:
+        small_ok = fw(SMALL).astype(bool)
         width = np.where(wc2 == FREE, MEDIUM, np.where((wc == RESTRICTED) | small_ok, SMALL, LARGE))
     else:
-        width = np.argmax(feas.any(-2), axis=-1)
-    lens = np.take_along_axis(feas, width[..., None, None], axis=-1)[..., 0]  # (..., 3)
-    length = np.where(lens[..., MEDIUM], MEDIUM, np.where(lens[..., SMALL], SMALL, LARGE))
-    neg = lambda a: np.where(ok, a, -1).astype(np.int32)
-    ng = st.next_goal[:, : arena.ns].reshape(shape).astype(np.int32)
+        width = np.where(fw(SMALL), SMALL, np.where(fw(MEDIUM), MEDIUM, LARGE))
+    lens = lambda length: np.take_along_axis(f9, (length * 3 + width)[:, None], 1)[:, 0]
+    length = np.where(lens(MEDIUM), MEDIUM, np.where(lens(SMALL), SMALL, LARGE))
+
+    def scatter(a):
+        out = np.full(g_n * ns_, -1, np.int32)
+        out[sel] = a
+        return out.reshape(shape)
+
+    n = t // 2
+    ng = st.next_goal[:, :ns_].reshape(shape).astype(np.int32)
     consts = np.array(
         [cfg.recovery_steps, cfg.q_max, cfg.restart_on_push, cfg.width_rule], np.int32
     )
-    return KeyframeTables(neg(ns), neg(nl), neg(length), neg(width), ng, steady_cells(cfg), consts)
+    return KeyframeTables(
+        scatter(n // cfg.cells),
+        scatter(n % cfg.cells),
+        scatter(length),
+        scatter(width),
+        ng,
+        steady_cells(cfg),
+        consts,
+    )
 
 
 def initial_memory(tables: KeyframeTables) -> KeyframeMemory:

@@ -253,12 +253,20 @@ class KeyframeArena(AbstractArena):
         vel = np.tile(velocity_rule(cfg), (1, c))  # (C lat, c2): next cell n = ns * C + nl
         velp = _pack(vel)[np.arange(c2) % c]  # (c2 current cells, seg)
 
+        # any length, per width class (blocks of rows, so that the nine strided reads of a
+        # block hit the cache)
+        any_len = np.empty((3, 2 * c2, c2), np.uint8)
+        for a in range(0, 2 * c2, 256):
+            blk = t9[a : a + 256]
+            for w in range(3):
+                o = any_len[w, a : a + 256]
+                np.bitwise_or(blk[:, :, w], blk[:, :, 3 + w], out=o)
+                np.bitwise_or(o, blk[:, :, 6 + w], out=o)
+
         def by_width(ws):
-            m = None
-            for w in ws:
-                for length in range(3):
-                    col = t9[:, :, length * 3 + w]
-                    m = col.copy() if m is None else np.bitwise_or(m, col, out=m)
+            m = any_len[ws[0]]
+            for w in ws[1:]:
+                m = m | any_len[w]
             pw = _pack(m.view(bool)).reshape(c2, 2, self.seg) & velp[:, None, :]
             return pw.transpose(1, 0, 2)  # (2 feet, c2, seg)
 
@@ -340,12 +348,17 @@ class KeyframeArena(AbstractArena):
         return out
 
     def _cpre_env(self, zs, zd):
+        """Env nodes all of whose successors (no push; every push if allowed) are in z."""
         nopush, push = self._succ_cache()
-        zfull = np.concatenate([zs.reshape(-1), np.zeros(self.ns, bool), [zd]])
-        ok = zfull[nopush].reshape(self.shape)
-        allp = zfull[push].all(-1)  # (2, wc, R)
-        foot = np.arange(self.shape[0]) % 2
-        pushok = allp[foot][:, :, :, None] | ~self.can_push[None, None, None, :]
+        if not hasattr(self, "_succ_s"):  # the same, as indices into [sys nodes, dead]
+            dead_to = lambda a: np.where(a == self.dead, self.ns, a)
+            self._succ_s = dead_to(nopush), dead_to(push)
+        nopush, push = self._succ_s
+        zx = np.empty(self.ns + 1, bool)
+        zx[: self.ns] = zs.reshape(-1)
+        zx[self.ns] = zd
+        ok = zx[nopush].reshape(self.c2, 2, *self.shape[1:])
+        pushok = zx[push].all(-1)[..., None] | ~self.can_push  # (2 feet, wc, R, Q)
         return ok & pushok
 
     def _succ_cache(self):
