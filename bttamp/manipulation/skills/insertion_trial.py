@@ -27,7 +27,8 @@ TRIAL_PHASES = ("Meet", "Search", "Embed", "Lock", "Unlock", "Unplug")
 
 
 class TrialResult(NamedTuple):
-    """ok: {phase: bool} phase completed; time: {phase: s} cumulative time at its end
+    """ok: {phase: bool} phase completed (Search: an entry that was not a miss); time: {phase:
+    s} cumulative time at its end
     (insertion phases from the insertion's start, Unlock/Unplug from the removal's start; NaN
     when not reached); jams: Deconflict count; misses: recovered misses (Recover runs after
     the tip slid off the port); inserted, removed: bool; log: phase log."""
@@ -60,11 +61,25 @@ def run_trial(g, port_pose, search: SearchConfig | None = None, bench: BenchConf
         removed = run_tree(tree, plant, timeout) == SUCCESS
     ok = dict.fromkeys(TRIAL_PHASES, False)
     t = dict.fromkeys(TRIAL_PHASES, float("nan"))
-    for when, phase, event in mem.log:
+    log = mem.log
+    for j, (when, phase, event) in enumerate(log):
         name = {"PullTest": "Lock", "Extract": "Unplug"}.get(phase, phase)
         if name not in ok or not event.startswith("SUCCESS"):
+            continue
+        if name == "Search" and _missed_after(log, j):  # a false entry: not a completed search
             continue
         ok[name] = True
         t[name] = when - (t_removal if name in ("Unlock", "Unplug") else 0.0)
     ok["Lock"] = ok["Lock"] and inserted
     return TrialResult(ok, t, mem.jams, len(mem.misses), inserted, removed, list(mem.log))
+
+
+def _missed_after(log, j) -> bool:
+    """Whether the Search success at ``log[j]`` turned out a miss (the tip slid off the port,
+    or the probe found it beside the port) before the next Search ran."""
+    for _, phase, event in log[j + 1 :]:
+        if phase == "Search":
+            return False
+        if "slid past" in event or "beside the port" in event:
+            return True
+    return False
