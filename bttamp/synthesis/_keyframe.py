@@ -247,21 +247,22 @@ class KeyframeArena(AbstractArena):
         self.seg = (c2 + 63) // 64  # words per width segment
         self.words = n_wc * self.seg
         # feasible widths per (k, n): exists a length. The (length, width) axes are 9
-        # contiguous bytes; OR the three lengths of one width, pack along n, then apply the
-        # velocity rule (it depends on the lateral cells only) on the packed words.
-        t9 = feasible.reshape(2 * c2, c2, 9).view(np.uint8)  # rows k = c * 2 + f
+        # contiguous bytes l * 3 + w: in blocks of rows that fit the cache, OR each byte with
+        # the bytes 3 and 6 further on (contiguous), read every 9th byte per width, pack along
+        # n, then apply the velocity rule (it reads the lateral cells only) on packed words.
+        rows9 = feasible.reshape(2 * c2, 9 * c2).view(np.uint8)  # rows k = c * 2 + f
         vel = np.tile(velocity_rule(cfg), (1, c))  # (C lat, c2): next cell n = ns * C + nl
         velp = _pack(vel)[np.arange(c2) % c]  # (c2 current cells, seg)
-
-        # any length, per width class (blocks of rows, so that the nine strided reads of a
-        # block hit the cache)
         any_len = np.empty((3, 2 * c2, c2), np.uint8)
-        for a in range(0, 2 * c2, 256):
-            blk = t9[a : a + 256]
+        step = max(8, 2**20 // (9 * c2))
+        buf = np.empty((step, 9 * c2 - 6), np.uint8)
+        for a in range(0, 2 * c2, step):
+            blk = rows9[a : a + step]
+            y = buf[: blk.shape[0]]
+            np.bitwise_or(blk[:, :-6], blk[:, 3:-3], out=y)
+            np.bitwise_or(y, blk[:, 6:], out=y)
             for w in range(3):
-                o = any_len[w, a : a + 256]
-                np.bitwise_or(blk[:, :, w], blk[:, :, 3 + w], out=o)
-                np.bitwise_or(o, blk[:, :, 6 + w], out=o)
+                any_len[w, a : a + step] = y[:, w::9]
 
         def by_width(ws):
             m = any_len[ws[0]]
@@ -375,9 +376,9 @@ class KeyframeArena(AbstractArena):
     def _meet(self, nodes, zp, use_witness):
         """For system nodes, a word of `rel[row] & zp[col]` that is not zero (a successor in z).
 
-        Two cheap probes first, each one gathered word per node: the node's witness word (the
-        word of its last found successor; cpre only) and the first word that is nonzero in
-        some column of zp. Only the nodes both miss (early exit per node) are scanned over
+        One cheap probe first, one gathered word per node: the node's witness word (the word
+        of its last found successor) for cpre, the first word that is nonzero in some column
+        of zp for argmin. Only the nodes it misses (early exit per node) are scanned over
         whole rows, in blocks of `_BLOCK_WORDS` words (contiguous row copies, AND, any; a block
         that fits in cache measured 3x faster here than one large temporary).
 
@@ -400,12 +401,6 @@ class KeyframeArena(AbstractArena):
         todo = np.flatnonzero(val == 0)
         word = w.copy()
         word[todo] = -1
-        missed = todo
-        if use_witness and todo.size:  # second probe: the first live word
-            v = rel_flat[base[todo] + live[0]] & zp_flat[cbase[todo] + live[0]]
-            ok = v != 0
-            word[todo[ok]], val[todo[ok]] = live[0], v[ok]
-            todo = todo[~ok]
         row, col = self.node_row[nodes], self.node_col[nodes]
         sub_words = live if live.size < self.words // 2 else None
         step = max(256, _BLOCK_WORDS // self.words)
@@ -420,8 +415,8 @@ class KeyframeArena(AbstractArena):
             first = nz[h].argmax(1)
             word[t[h]] = first if sub_words is None else sub_words[first]
             val[t[h]] = sub[h, first]
-        if use_witness and missed.size:
-            found = missed[word[missed] >= 0]
+        if use_witness and todo.size:
+            found = todo[word[todo] >= 0]
             self.witness[nodes[found]] = word[found]
         return word, val
 
