@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from bttamp.synthesis import (
+    BIG,
     GraphArena,
     KeyframeGameConfig,
     check_counterstrategy,
@@ -165,3 +166,34 @@ def test_indices_match_templates():
     assert np.array_equal(np.asarray(kf[2]), k % 2)
     assert templates.RIGHT == cfg.init_keyframe % 2 == 1
     assert np.array_equal(np.asarray(templates.keyframe_index(kf, c, c)), k)
+
+
+@pytest.mark.parametrize("width_rule", [True, False])
+def test_packed_operators_match_csr_lists(width_rule):
+    # The bit-packed arena's cpre (witness words carried between calls, probes, whole-row and
+    # sparse-word scans) and least-key successors against the same arena as CSR lists, on a
+    # sequence of random sets: dense, sparse, concentrated in a few cells, shrinking.
+    cfg = KeyframeGameConfig.variant("a", liveness=True, width_rule=width_rule)
+    arena = synthesize_keyframe(cfg, random_feasibility(jax.random.key(3), cfg)).arena
+    ip, ix = arena.csr()
+    graph = GraphArena(ip, ix, arena.is_sys, arena.init)
+    rng = np.random.default_rng(0)
+    few_cells = np.isin(np.arange(arena.n) % arena.ns // (arena.ns // arena.c2), [3, 5])
+    sets = [rng.random(arena.n) < p for p in (0.9, 0.5, 0.02, 0.002)] + [few_cells]
+    z = np.ones(arena.n, bool)
+    for _ in range(4):  # a shrinking sequence, as in a nu fixpoint
+        z &= rng.random(arena.n) < 0.97
+        sets.append(z.copy())
+    for i, z in enumerate(sets):
+        rows = None if i % 2 else rng.random(arena.n) < 0.6
+        assert np.array_equal(arena.cpre(z, rows), graph.cpre(z, rows)), i
+        if i == 3:  # witnesses are hints only: scrambled ones change nothing
+            arena.witness[:] = rng.integers(0, arena.words, arena.witness.size)
+    key = np.where(rng.random(arena.n) < 0.3, BIG, rng.integers(0, 6, arena.n))
+    for sys in (True, False):
+        a, g = arena.argmin_successor(key, sys), graph.argmin_successor(key, sys)
+        assert np.array_equal(a >= 0, g >= 0)
+        ok = a >= 0
+        assert np.array_equal(key[a[ok]], key[g[ok]])  # ties may be broken differently
+        src = np.flatnonzero(ok)
+        assert all(a[v] in ix[ip[v] : ip[v + 1]] for v in src[:: max(1, src.size // 500)])
