@@ -47,11 +47,12 @@ def dof_partition(idx: CassieIndices) -> np.ndarray:
     return np.array(out)
 
 
-def loop_jacobian(idx: CassieIndices, d: mjx.Data) -> jax.Array:
-    """(10, nv) independent rows of the 4 connect-equality residuals p1 - p2 (closed loops).
+def loop_jacobian(idx: CassieIndices, d: mjx.Data, planar: bool = True) -> jax.Array:
+    """Rows of the 4 connect-equality residuals p1 - p2 (closed loops).
 
-    The achilles loops give 3 rows each; the planar plantar loops give the 2 rows normal
-    to their hinge axis (the third is identically zero).
+    With ``planar`` (10, nv): the achilles loops give 3 rows each, the nearly planar
+    plantar loops the 2 rows normal to their hinge axis (the third row's singular value is
+    ~1e-3 of the others). Without it, all (12, nv) rows as MuJoCo enforces them.
     """
     rows = []
     for k in range(idx.eq_body.shape[0]):
@@ -62,7 +63,7 @@ def loop_jacobian(idx: CassieIndices, d: mjx.Data) -> jax.Array:
             pts.append(point_jacobian(idx, d, b, p)[0])
         jac = pts[0] - pts[1]
         j = int(idx.eq_planar_joint[k])
-        if j >= 0:
+        if planar and j >= 0:
             axis = d.xaxis[j]
             e1 = jnp.cross(axis, jnp.array([0.0, 0.0, 1.0]))
             e1 = e1 / jnp.linalg.norm(e1)
