@@ -70,11 +70,11 @@ def _random_state(plant, model, idx, rng):
     e.qpos[:] = d.qpos
     mujoco.mj_kinematics(model, e)
     foot = idx.foot_body[STANCE]
-    for k, off in zip((4, 5), (-0.05, 0.05)):
+    for k, off in zip((4, 5), (-0.05, 0.05), strict=True):
         local = idx.foot_point[STANCE] + off * idx.foot_axis[STANCE]
         model.eq_data[k, :3] = local
         model.eq_data[k, 3:6] = e.xpos[foot] + e.xmat[foot].reshape(3, 3) @ local
-    for k, j in zip(range(6, 10), SPRINGS):
+    for k, j in zip(range(6, 10), SPRINGS, strict=True):
         model.eq_data[k, 0] = d.qpos[model.jnt_qposadr[model.joint(j).id]]
     mujoco.mj_forward(model, e)
     jac = e.efc_J.reshape(e.nefc, model.nv)[: e.ne]
