@@ -10,4 +10,5 @@ EXPERIMENTS: dict[str, str] = {
     "riekf_walk": "bttamp.experiments.riekf_walk",
     "gait_library": "bttamp.experiments.gait_library",
     "insertion_table": "bttamp.experiments.insertion_table",
+    "walk_steady": "bttamp.experiments.walk_steady",
 }
