@@ -263,8 +263,9 @@ class Search(Phase):
 
     def step(self, obs):
         s, k, m = self.state(obs), self.k, self.mem
-        if s == MISSED:
+        if s == MISSED:  # fell off the port top: Recover moves the origin away from here
             m.misses.append(obs.x[:2].copy())
+            m.missed = True
             return self.fail(obs, f"slid past the port (depth {obs.depth * 1e3:.1f} mm)")
         if s in (ENTERED, JAMMED, BOTTOMED):
             m.entry_xy, m.search_clock = obs.x[:2].copy(), self.clock
