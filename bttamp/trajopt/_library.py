@@ -11,8 +11,8 @@ candidates and OWS settings: a changed library never resumes from stale chunks.
 
 File (``LIBRARY_VERSION``): per candidate ``index`` (n, 7) = (cs, cl, f, ns, nl, l, w),
 ``family``, ``params`` (n, 10) boundary conditions (start CoM xy, start vel xy, end CoM xy, end
-vel xy, step xy; m, m/s), ``stance``, ``feasible``, ``reason``, ``status``, ``solve_time`` (s
-wall), ``iterations``, ``warm`` (warm-started and kept), ``cost``, ``durations`` (n, 2) s, and the
+vel xy, step xy; m, m/s), ``stance``, ``feasible``, ``reason``, ``status``, ``solve_time`` (s,
+IPOPT wall time of every attempt, NLP build excluded), ``iterations`` (of the kept attempt), ``warm`` (warm-started and kept), ``cost``, ``durations`` (n, 2) s, and the
 trajectories ``q``, ``v``, ``u``, ``lam`` (n, 2 domains, dim, stage points; NaN where infeasible).
 """
 
@@ -23,7 +23,6 @@ import io
 import json
 import multiprocessing as mp
 import pathlib
-import time
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -85,8 +84,10 @@ def _fingerprint(cands: Sequence[Candidate], config: OWSConfig, chunk_size: int)
 _WORKER: dict = {}
 
 
-def _init_worker(config: OWSConfig) -> None:
+def _init_worker(config: OWSConfig, stances: tuple[str, ...] = ()) -> None:
     _WORKER["problem"] = OWSProblem(config)
+    for leg in stances:  # build the NLPs before the first solve is timed
+        _WORKER["problem"].solver(leg)
 
 
 def _empty(config: OWSConfig, n: int) -> dict[str, np.ndarray]:
@@ -108,7 +109,7 @@ def solve_chunk(problem, cands: Sequence[Candidate]) -> dict[str, np.ndarray]:
     out = _empty(problem.config, len(cands))
     last: dict[str, OWSSolution] = {}
     for i, c in enumerate(cands):
-        t0 = time.perf_counter()
+        spent = 0.0  # s, IPOPT wall time of every attempt (the NLP build is not counted)
         if c.tse_reason:
             sol, warm = problem._failed("pre-check", c.tse_reason), False
         else:
@@ -116,13 +117,15 @@ def solve_chunk(problem, cands: Sequence[Candidate]) -> dict[str, np.ndarray]:
             sol, warm = None, prev is not None
             if warm:
                 sol = problem.solve(c.transition, warm=prev, warm_duals=False)
+                spent += sol.solve_time
             if sol is None or not sol.feasible:  # cold start (or retry a failed warm start)
                 cold = problem.solve(c.transition)
+                spent += cold.solve_time
                 warm = False if (cold.feasible or sol is None) else warm
                 sol = cold if (cold.feasible or sol is None) else sol
             if sol.feasible:
                 last[c.transition.stance] = sol
-        out["solve_time"][i] = time.perf_counter() - t0
+        out["solve_time"][i] = spent
         out["feasible"][i], out["reason"][i], out["status"][i] = (
             sol.feasible,
             sol.reason,
@@ -209,7 +212,8 @@ def solve_library(
             bar.update()
     elif todo:
         ctx = mp.get_context("spawn")  # casadi/jax state does not survive fork safely
-        with ctx.Pool(min(workers, len(todo)), _init_worker, (config,)) as pool:
+        legs = tuple(sorted({c.transition.stance for c in candidates}))
+        with ctx.Pool(min(workers, len(todo)), _init_worker, (config, legs)) as pool:
             for k, res in pool.imap_unordered(_run_chunk, todo):
                 _save_npz(path(k), res)
                 bar.update()

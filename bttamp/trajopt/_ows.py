@@ -13,6 +13,8 @@ plastic-impact reset map of w, domain 2 (stance w, s lifts off and swings).
           lam_z >= 0, |lam_x|, |lam_y| <= mu/sqrt(2) lam_z  (linearised friction pyramid)
           joint ranges, torque limits gear * ctrlrange, pelvis tilt, swing height (E_kin)
           l_min^2 - |FK_l - FK_r|^2 <= 0 per point pair                     (3.6, 3.7)
+            at the stage points and at ``collision_substeps`` points per gap between them on
+            the Hermite cubic of the knots (the curve the dense re-check samples)
           apex CoM position (x, y, z), velocity (x, y, 0), foot placement  (E_key)
 
 Holonomic constraints (stance foot, rods) are imposed on velocity at the first knot of each
@@ -24,6 +26,16 @@ intervals) by the MuJoCo re-check, i.e. first order; with position rows at the k
 
 The NLP is built once per stance leg with the keyframes and foot placement as parameters, so
 gait-library solves reuse it and can be warm-started from a neighbour's solution.
+
+Speed (CPU here, 2 shared cores, 3 intervals, cold start from ``initial_guess``): the MX graph
+took 38 s CPU (176 iterations; 117 ms per Hessian, 67 ms per constraint Jacobian); expanded to
+SX (``expand=True``) 10.5 s (158 iterations; 26 ms Hessian, 10 ms Jacobian, ~30 ms per
+iteration in IPOPT/MUMPS) for a build of 8-16 s. A primal warm start from a neighbour took 38
+iterations (3.5 s) where the cold start of the same transition took 268 (30 s); IPOPT's
+primal-dual warm start (``warm_duals``) needed 99. C code generation of the expanded NLP gives
+a 190-220 MB C file (the Hessian of RNEA is 348k SX instructions per stage point), too large to
+compile; per stage point, compiled C evaluates that Hessian 3.7x faster than the SX VM (0.53 ms
+against 1.9 ms), which would bound the gain at the Hessian's share of a solve (~40 %).
 """
 
 from __future__ import annotations
@@ -85,8 +97,8 @@ class OWSConfig:
     max_accel: float = 300.0  # rad/s^2 or m/s^2
     max_step: float = 0.75  # m, kinematic pre-check on the foot-placement distance
     collision_pairs: tuple[CollisionPair, ...] = DEFAULT_COLLISION_PAIRS
-    # eq. 3.7 also at this many points inside each gap between stage points (on the Hermite cubic of the
-    # knots, the curve the dense re-check samples); 3 -> every 1/8 of an interval
+    # eq. 3.7 also at this many points inside each gap between stage points (on the Hermite
+    # cubic of the knots, the curve the dense re-check samples); 3 -> every 1/8 of an interval
     collision_substeps: int = 3
     tol: float = 1e-3  # IPOPT tol, as in the thesis
     constr_viol_tol: float = 1e-4  # IPOPT absolute constraint violation tolerance

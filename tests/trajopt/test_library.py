@@ -2,6 +2,7 @@
 file, the synthesizer's TO-feasibility table, online interpolation, and warm starts."""
 
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -110,16 +111,14 @@ def test_resume_after_kill_reuses_finished_chunks(tmp_path):
     the same library as one uninterrupted run."""
     script = tmp_path / "run.py"
     folder = tmp_path / "lib"
+    (tmp_path / "cands.pkl").write_bytes(pickle.dumps(_candidates()))  # no jax in the children
     script.write_text(
         FAKE
         + textwrap.dedent(
             f"""
-            import sys
-            from bttamp.trajopt import CandidateSpec, make_candidates, crossed_leg_cells
-            from bttamp.trajopt import wide_step_cells, solve_library
-            spec = CandidateSpec()
-            c = (make_candidates(spec, crossed_leg_cells(spec)[:4], "crossed", True)
-                 + make_candidates(spec, wide_step_cells(spec)[:3], "wide"))
+            import pickle, sys
+            from bttamp.trajopt import solve_library
+            c = pickle.loads(open({str(tmp_path / "cands.pkl")!r}, "rb").read())
             prob = FakeProblem(OWSConfig(n_intervals=3), delay=float(sys.argv[1]))
             lib = solve_library(c, prob.config, {str(folder)!r}, workers=1, chunk_size=2,
                                 problem=prob, progress=False)
