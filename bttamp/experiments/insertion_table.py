@@ -7,7 +7,12 @@ orientation error (roll, pitch, yaw) uniform in +-``angle_error_deg``; variants 
 95 % score interval (``wilson``), and the mean cumulative time at its end, beside the thesis
 table. Phase parameters (``PhaseParams``: gains, speeds, timeouts, attempts) are overridden by
 name in ``phase_params``; the pull test's travel limit comes from each connector's lock
-geometry (``insertion_contact.pull_travel``). A robustness heat map sweeps position
+geometry (``insertion_contact.pull_travel``).
+
+Known limit (measured, 20 trials per category, CPU): on the narrow D-Sub ports an error of up
+to 50 % of the diagonal along the short axis can put the plug wholly beside the port, so Meet
+falls past the mouth ("no surface met") and the trial fails; nothing yet searches for a port
+that the plug does not touch. Wide errors also make the spiral slow (pitch 0.6 mm, 3 cm/s). A robustness heat map sweeps position
 error x angle error. Runs on the host with C MuJoCo (``bttamp.manipulation.skills``).
 """
 
