@@ -483,7 +483,7 @@ class KeyframeArena(AbstractArena):
         kk, wc, rr, qq = np.unravel_index(k_all, self.shape)
         cell, f = kk // 2, kk % 2
         for w2 in range(self.shape[1]):
-            # sys -> env: all next cells allowed by blocks[f, wc, w2]
+            # sys -> env: all next cells allowed by relation_rows(f, wc, w2)
             src_l, n_l = [], []
             for ff in range(2):
                 for w1 in range(self.shape[1]):
