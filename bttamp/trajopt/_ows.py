@@ -108,6 +108,9 @@ class OWSConfig:
     knot_position_constraints: bool = True  # stance foot and rods also at every knot
     expand: bool = True  # expand the NLP to SX (3.6x faster IPOPT, 2.4x slower build)
     mu_init: float = 0.1  # IPOPT mu_init of cold starts (IPOPT's default)
+    # cold guess: torques/forces by least squares on the dynamics rows (measured: 307 IPOPT
+    # iterations against 262 without, on the 3-interval nominal step, so off by default)
+    guess_forces: bool = False
     warm_mu_init: float = 1e-3  # IPOPT mu_init of warm-started solves (cold: IPOPT's 0.1)
 
     def __post_init__(self):
@@ -408,10 +411,42 @@ class OWSProblem:
             lc[2], lc[3] = 0.5, 0.5  # toe and heel normal forces, in units of m g
             vals[f"lc{j}"] = lc
             vals[f"T{j}"] = T
-            del leg
+            if c.guess_forces:
+                self._force_guess(vals, j, leg)
         del mg
         _, nlp, _ = self.solver(tr.stance)
         return nlp.pack(vals)
+
+    def _force_guess(self, vals: dict, j: int, leg: str) -> None:
+        """Torques and multipliers of domain ``j`` by least squares on the dynamics rows.
+
+        The rows are linear in (u, lam_c, lam_l) at fixed (q, v, a), so one small lstsq per
+        stage point gives the inputs that best explain the guessed motion (bounded like the
+        NLP variables: |u| <= limit).
+        """
+        f, lim, mg = self.fns, self.fns.actuator_limit, self.mass * 9.81
+        dyn = f.dynamics[leg]
+        Q, V = vals[f"q{j}"], vals[f"v{j}"]
+        nu, nz = f.nu, f.nu + N_CONTACT + N_LOOP
+        U, LC, LL = (
+            np.zeros((nu, Q.shape[1])),
+            vals[f"lc{j}"].copy(),
+            np.zeros((N_LOOP, Q.shape[1])),
+        )
+        for i in range(Q.shape[1]):
+            q, v, a = Q[:, i], V[:, i], np.zeros(f.nv)
+
+            def r(z, q=q, v=v, a=a):
+                out = dyn(q, v, a, z[:nu], z[nu : nu + N_CONTACT], z[nu + N_CONTACT :])
+                return np.array(out).ravel()[: f.nv]
+
+            r0 = r(np.zeros(nz))
+            A = np.stack([r(e) - r0 for e in np.eye(nz)], axis=1)
+            z = np.linalg.lstsq(A, -r0, rcond=None)[0]
+            U[:, i] = np.clip(z[:nu] / lim, -1.0, 1.0)
+            LC[:, i] = np.clip(z[nu : nu + N_CONTACT] / mg, -3.0, 3.0)
+            LL[:, i] = z[nu + N_CONTACT :] / 100.0
+        vals[f"u{j}"], vals[f"lc{j}"], vals[f"ll{j}"] = U, LC, LL
 
     # ------------------------------------------------------------------ solving
     def precheck(self, tr: Transition) -> str:
