@@ -354,3 +354,15 @@ def test_a_sleeve_slid_off_the_post_is_caught_and_recovered():
     assert any("beside the port" in ev for ev in events), r.log
     assert any(ev.startswith("SUCCESS re-centred") for ev in events), r.log
     assert r.misses >= 1 and r.inserted and r.ok["Lock"] and r.removed, r.log
+
+
+def test_a_plug_wholly_beside_the_port_finds_its_wall_and_meets_the_top():
+    # 14 mm off along the D-Sub's short axis: the plug passes the mouth without contact; the
+    # wall search touches the port's side, steps over the wall and meets the top face
+    g = ac.connector_variants("dsub")[4]
+    r = run_trial(g, np.r_[-0.0035, -0.01406, 0, 0, 0, 0])
+    events = [(ph, ev) for _, ph, ev in r.log]
+    assert ("Meet", "beside the port: wall search") in events, r.log
+    meet = [ev for ph, ev in events if ph == "Meet" and ev.startswith("SUCCESS")]
+    assert meet and abs(float(meet[0].split()[2])) < 0.5, r.log  # met at the mouth, mm
+    assert r.inserted and r.removed, r.log

@@ -84,7 +84,9 @@ class PhaseParams:
 
     Compliance gains (eq. 5.6, 5.8): kp_pos 1/s stiff pose gain; kp_weak 1/s weak pose hold
     under force control; kf_lin m/(N s), kf_rot rad/(N m s) force gains.
-    Meet: meet_speed m/s, meet_timeout s.
+    Meet: meet_speed m/s, meet_timeout s; beside the port (no surface at the mouth): a wall
+    search spiral of pitch beside_pitch m, then a step of beside_step m (> wall thickness)
+    towards the wall, at most beside_attempts times.
     Search: search_timeout s per search attempt; search_compliant_rot 1: roll and pitch
     compliant while pressing (the plug face aligns with a tilted port face), 0: stiff; dip m of travel past the mouth that pauses the
     pattern, dip_time s longest pause, dip_turns turns of the local circle in a dip;
@@ -113,6 +115,9 @@ class PhaseParams:
     kf_rot: float = 2.0
     meet_speed: float = 0.01
     meet_timeout: float = 10.0
+    beside_pitch: float = 2e-3
+    beside_step: float = 5e-3
+    beside_attempts: int = 3
     search_timeout: float = 60.0
     search_compliant_rot: int = 0
     dip: float = 1.5e-4

@@ -171,6 +171,12 @@ class Phase:
 class Meet(Phase):
     """Linear move along v_dir = -z until eq. 5.11 trips: v_dir . (R_ee f) >= f_meet, with f
     the force the plug applies on the environment (the sensor reads -f), i.e. press >= f_meet.
+
+    Beside the port: when the tip passes the mouth by d_kappa + miss_margin without contact,
+    the plug is wholly beside the port. It then sweeps a spiral (pitch ``beside_pitch``) at
+    that height, below the port's top, until a lateral force >= f_meet shows the port's outer
+    wall; it lifts ``recover_lift`` above the mouth, steps ``beside_step`` towards the wall
+    (along the contact force) and meets again, at most ``beside_attempts`` times.
     """
 
     NAME = "Meet"
@@ -180,19 +186,67 @@ class Meet(Phase):
         self.v = self.k.meet_speed if v is None else v
         self.timeout = self.k.meet_timeout if timeout is None else timeout
 
+    def start(self, obs):
+        super().start(obs)
+        self.stage, self.tries, self.t_stage = "down", 0, obs.t
+
+    def _stage(self, obs, stage):
+        self.stage, self.t_stage, self.x_stage = stage, obs.t, obs.x.copy()
+
     def step(self, obs):
-        v_dir = np.r_[0.0, 0.0, -1.0]
-        if v_dir @ obs.lam[:3] >= self.p.meet_force:  # (5.11)
-            self.mem.x_meet, self.mem.depth_meet = obs.x.copy(), obs.depth
-            self.state(obs)
-            return self.done(obs, f"at depth {obs.depth * 1e3:.2f} mm")
-        if obs.depth > self.p.embed_depth + self.p.miss_margin + 0.005:
-            return self.fail(obs, "no surface met")
-        if obs.t - self.t0 > self.timeout:
-            return self.fail(obs, f"no contact in {self.timeout} s")
-        x_d = self.x0 + np.r_[self.v * (obs.t - self.t0) * v_dir, 0, 0, 0]
-        kp = np.full(6, self.k.kp_pos)
-        return Command(x_d, np.r_[self.v * v_dir, 0, 0, 0], _Z, kp, _Z), RUNNING
+        k, p = self.k, self.p
+        if obs.t - self.t0 > self.timeout * (1 + self.tries) + 30.0:
+            return self.fail(obs, f"no contact in {obs.t - self.t0:.0f} s")
+        kp = np.full(6, k.kp_pos)
+        if self.stage == "down":
+            v_dir = np.r_[0.0, 0.0, -1.0]
+            if v_dir @ obs.lam[:3] >= p.meet_force:  # (5.11)
+                if obs.depth > p.embed_depth + p.miss_margin:
+                    return self.fail(obs, f"met a surface {obs.depth * 1e3:.1f} mm past the mouth")
+                self.mem.x_meet, self.mem.depth_meet = obs.x.copy(), obs.depth
+                self.state(obs)
+                return self.done(obs, f"at depth {obs.depth * 1e3:.2f} mm")
+            if obs.depth > p.embed_depth + p.miss_margin:  # beside the port: find its wall
+                if self.tries >= k.beside_attempts:
+                    return self.fail(obs, "no surface met")
+                self.tries += 1
+                self.mem.log.append((obs.t, self.NAME, "beside the port: wall search"))
+                self._stage(obs, "sweep")
+                db, dr = srch.archimedes_steps(k.beside_pitch, k.recover_speed * 0.01,
+                                               p.search_radius)  # fmt: skip
+                self.sweep = srch.spiral(db, dr)
+            elif obs.t - self.t_stage > self.timeout:
+                return self.fail(obs, f"no contact in {self.timeout} s")
+            else:
+                x_d = self.x_stage.copy() if self.tries else self.x0.copy()
+                x_d[2] -= self.v * (obs.t - self.t_stage)
+                return Command(x_d, np.r_[self.v * v_dir, 0, 0, 0], _Z, kp, _Z), RUNNING
+        if self.stage == "sweep":
+            f_lat = obs.lam[:2]
+            if np.linalg.norm(f_lat) >= p.meet_force:  # the port's outer wall
+                self.u = f_lat / np.linalg.norm(f_lat)
+                self._stage(obs, "up")
+            else:
+                i = int((obs.t - self.t_stage) / 0.01)
+                if i >= len(self.sweep):
+                    return self.fail(obs, "no surface met (wall search exhausted)")
+                x_d = self.x_stage.copy()
+                x_d[:2] += self.sweep[i, :2]
+                return Command(x_d, _Z, _Z, kp, _Z), RUNNING
+        if self.stage == "up":
+            if obs.depth <= -k.recover_lift:
+                self._stage(obs, "over")
+                self.target = obs.x[:2] + k.beside_step * self.u
+            else:
+                x_d = self.x_stage.copy()
+                x_d[2] += k.recover_speed * (obs.t - self.t_stage)
+                return Command(x_d, np.r_[0, 0, k.recover_speed, 0, 0, 0], _Z, kp, _Z), RUNNING
+        # over: move above the wall, then meet again
+        x_d = self.x_stage.copy()
+        x_d[:2] = self.target
+        if np.linalg.norm(obs.x[:2] - self.target) < 2e-4:
+            self._stage(obs, "down")
+        return Command(x_d, _Z, _Z, kp, _Z), RUNNING
 
 
 @dataclasses.dataclass(frozen=True)
