@@ -364,5 +364,5 @@ def test_a_plug_wholly_beside_the_port_finds_its_wall_and_meets_the_top():
     events = [(ph, ev) for _, ph, ev in r.log]
     assert ("Meet", "beside the port: wall search") in events, r.log
     meet = [ev for ph, ev in events if ph == "Meet" and ev.startswith("SUCCESS")]
-    assert meet and abs(float(meet[0].split()[2])) < 0.5, r.log  # met at the mouth, mm
+    assert meet and abs(float(meet[0].split()[3])) < 0.5, r.log  # "SUCCESS at depth X mm"
     assert r.inserted and r.removed, r.log
