@@ -1,8 +1,10 @@
-"""Pushed Cassie with no controller: a batched MJX sweep over direction x phase x magnitude x seed.
+"""Pushed Cassie: a batched MJX sweep over push direction x phase x magnitude x seed.
 
-The foundation's main job. With zero torque the robot collapses, and the sweep measures how
-far each push carries the CoM before it does. Later issues replace the zero policy with the
-push-recovery stack and the CoM travel with recovery success.
+The main job. With ``controller: none`` (the CPU default) the robot collapses and the sweep
+measures how far each push carries the CoM before it does. With ``controller: pd_alip`` the
+robot walks under the virtual-constraint PD + ALIP controller of ``bttamp.control`` and the
+sweep measures which pushes it survives: a first robustness heat map, before the
+push-recovery behavior tree exists.
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ class Config(ExperimentConfig):
     magnitudes: list[float] = [0.3, 0.6]  # commanded CoM velocity change, m/s
     seeds: int = pydantic.Field(1, ge=1)  # repetitions per grid point (initial-pose noise)
     kind: Literal["velocity", "impulse"] = "velocity"
+    controller: Literal["none", "pd_alip"] = "none"  # zero torque, or walking (bttamp.control)
+    speed: float = 0.0  # commanded forward walking speed, m/s (pd_alip only)
+    trigger_step: int = pydantic.Field(0, ge=0)  # the step whose phase triggers the push
     impulse_duration: float = pydantic.Field(0.1, gt=0)  # s (impulse model only)
     duration: float = pydantic.Field(0.5, gt=0)  # simulated seconds
     record_every: int = pydantic.Field(20, ge=1)  # control steps between trace samples
@@ -47,10 +52,27 @@ class Config(ExperimentConfig):
         return v
 
 
+def _policy(cfg: Config, env: PushWrapper):
+    """(policy, initial policy state from a reset state) for the configured controller."""
+    if cfg.controller == "none":
+        return zero_policy(env), lambda state: None
+    from bttamp.control import WalkCommand, WalkingConfig, make_walking_controller
+
+    cassie = env.unwrapped
+    ctl = make_walking_controller(cassie.mj_model, cassie.sys, WalkingConfig(law="pd"), env.dt)
+
+    def policy(ctrl_state, state):
+        t = state.pipeline_state.time
+        command = WalkCommand(jnp.stack([jnp.minimum(t, 1.0) * cfg.speed, 0.0]), jnp.zeros(()))
+        return ctl.step(ctrl_state, state.pipeline_state.data, command)
+
+    return policy, lambda state: ctl.init(state.pipeline_state.data)
+
+
 def _make_chunk_fn(cfg: Config, env: PushWrapper):
     steps = int(round(cfg.duration / env.dt))
     steps -= steps % cfg.record_every
-    policy = zero_policy(env)
+    policy, policy_init = _policy(cfg, env)
     kind = IMPULSE if cfg.kind == "impulse" else VELOCITY
 
     def record(state):
@@ -64,10 +86,12 @@ def _make_chunk_fn(cfg: Config, env: PushWrapper):
     def one(key, direction, phase, magnitude):
         push = Push.make(
             direction=direction, magnitude=magnitude, kind=kind, trigger_phase=phase,
-            trigger_step=0, duration=cfg.impulse_duration,
+            trigger_step=cfg.trigger_step, duration=cfg.impulse_duration,
         )  # fmt: skip
         state = env.reset(key, push)
-        state, _, trace = rollout(env, policy, state, None, steps, record, cfg.record_every)
+        state, _, trace = rollout(
+            env, policy, state, policy_init(state), steps, record, cfg.record_every
+        )
         fell = trace["fallen"]
         sample_dt = cfg.record_every * env.dt
         ps = state.info["push"]
@@ -98,7 +122,14 @@ def _plots(cfg: Config, out: RunDir, table: dict, pos: np.ndarray, vel: np.ndarr
     shape = (len(cfg.directions_deg), len(cfg.phases), len(cfg.magnitudes), cfg.seeds)
     travel = table["com_travel"].reshape(shape)
     fall = np.nan_to_num(table["fall_time"], nan=cfg.duration).reshape(shape)
-    title = f"Cassie, zero torque, {cfg.kind} push (mean over directions and seeds)"
+    who = "zero torque" if cfg.controller == "none" else f"PD+ALIP walking at {cfg.speed:g} m/s"
+    title = f"Cassie, {who}, {cfg.kind} push (mean over directions and seeds)"
+    survived = 1.0 - (~np.isnan(table["fall_time"])).reshape(shape).astype(float)
+    out.save_figure("survival_heatmap", plotting.heatmap(
+        cfg.magnitudes, cfg.phases, survived.mean(axis=(0, 3)), xlabel="push magnitude Δv (m/s)",
+        ylabel="trigger phase φ", label=f"fraction still up after {cfg.duration:g} s",
+        title=title, vmin=0.0, vmax=1.0,
+    ))  # fmt: skip
     out.save_figure("com_travel_heatmap", plotting.heatmap(
         cfg.magnitudes, cfg.phases, travel.mean(axis=(0, 3)), xlabel="push magnitude Δv (m/s)",
         ylabel="trigger phase φ", label=f"CoM travel along the push in {cfg.duration:g} s (m)",
@@ -148,6 +179,7 @@ def run(cfg: Config, out: RunDir) -> dict:
         "fell": int(fell.sum()),
         "diverged": int(np.sum(table["diverged"])),
         "pushed": int(np.sum(~np.isnan(table["push_time"]))),
+        "survival_rate": float(1.0 - fell.mean()),
         "mean_fall_time_s": float(np.nanmean(table["fall_time"])) if fell.any() else None,
         "max_com_travel_m": float(np.max(table["com_travel"])),
         "max_abs_dv_error": float(np.nanmax(np.abs(dv_error))),
