@@ -39,11 +39,11 @@ NOMINAL = Transition(
 )
 
 
-def _split(stats) -> tuple[float, float, float]:
+def _split(stats, cpu: float) -> tuple[float, float, float]:
+    """CPU s in the Lagrangian Hessian, the constraint Jacobian, and the rest (IPOPT/MUMPS)."""
     hess = stats.get("t_proc_nlp_hess_l", 0.0)
     jac = stats.get("t_proc_nlp_jac_g", 0.0)
-    total = stats.get("t_proc_total", np.nan)
-    return hess, jac, total - hess - jac
+    return hess, jac, cpu - hess - jac
 
 
 def bench(n: int, neighbours: int) -> list[tuple]:
@@ -54,9 +54,9 @@ def bench(n: int, neighbours: int) -> list[tuple]:
     rows.append((n, "build", "", time.process_time() - c0, time.perf_counter() - w0, ""))
     c0, w0 = time.process_time(), time.perf_counter()
     sol = prob.solve(NOMINAL)
-    h, j, r = _split(solver.stats())
-    rows.append((n, "cold", sol.iterations, time.process_time() - c0,
-                 time.perf_counter() - w0, f"hess {h:.2f} jac {j:.2f} ipopt {r:.2f}"))  # fmt: skip
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    h, j, r = _split(solver.stats(), cpu)
+    rows.append((n, "cold", sol.iterations, cpu, wall, f"hess {h:.2f} jac {j:.2f} rest {r:.2f}"))
     prev, ok = sol, int(sol.feasible)
     for k in range(1, neighbours + 1):
         tr = NOMINAL._replace(
@@ -64,9 +64,11 @@ def bench(n: int, neighbours: int) -> list[tuple]:
         )
         c0, w0 = time.process_time(), time.perf_counter()
         s = prob.solve(tr, warm=prev, warm_duals=False)
-        h, j, r = _split(solver.stats())
-        rows.append((n, f"warm {k}", s.iterations, time.process_time() - c0,
-                     time.perf_counter() - w0, f"hess {h:.2f} jac {j:.2f} ipopt {r:.2f}"))  # fmt: skip
+        cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        h, j, r = _split(solver.stats(), cpu)
+        rows.append(
+            (n, f"warm {k}", s.iterations, cpu, wall, f"hess {h:.2f} jac {j:.2f} rest {r:.2f}")
+        )
         ok += int(s.feasible)
         prev = s if s.feasible else prev
     print(f"  N={n}: {ok}/{neighbours + 1} feasible")
