@@ -1,6 +1,7 @@
 """Gait library: candidates from T_SE, resumable chunked solving (killed midway), the versioned
 file, the synthesizer's TO-feasibility table, online interpolation, and warm starts."""
 
+import functools
 import os
 import pickle
 import signal
@@ -64,10 +65,16 @@ FAKE = textwrap.dedent(
 )
 
 
-def _candidates():
+@functools.cache
+def _cached_candidates():
     cross = make_candidates(SPEC, crossed_leg_cells(SPEC)[:4], "crossed", crossed_lateral=True)
     wide = make_candidates(SPEC, wide_step_cells(SPEC)[:3], "wide")
-    return cross + wide
+    return tuple(cross + wide)
+
+
+def _candidates():
+    """The 7 test candidates (T_SE is jitted once per make_candidates call: cache them)."""
+    return list(_cached_candidates())
 
 
 def test_candidate_counts_and_boundaries_follow_t_se():
