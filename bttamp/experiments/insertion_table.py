@@ -9,11 +9,11 @@ table. Phase parameters (``PhaseParams``: gains, speeds, timeouts, attempts) are
 name in ``phase_params``; the pull test's travel limit comes from each connector's lock
 geometry (``insertion_contact.pull_travel``).
 
-Known limit (measured, 20 trials per category, CPU): on the narrow D-Sub ports an error of up
-to 50 % of the diagonal along the short axis can put the plug wholly beside the port, so Meet
-falls past the mouth ("no surface met") and the trial fails; nothing yet searches for a port
-that the plug does not touch. Wide errors also make the spiral slow (pitch 0.6 mm, 3 cm/s). A robustness heat map sweeps position
-error x angle error. Runs on the host with C MuJoCo (``bttamp.manipulation.skills``).
+Measured (20 trials per category, CPU here, seed 0): removal success D-Sub 75 %, IEC 85 %,
+BNC 100 %, RJ45 90 %, HDMI 100 %. The failures left are searches that do not end: wide
+errors on the long D-Sub/IEC ports (spiral pitch 0.6 mm at 3 cm/s is slow out to 16-25 mm,
+and tip falls off the far side of the port recur every turn) and a few searches that pass the
+hole without dropping in (orientation error); see the issue note.
 """
 
 from __future__ import annotations
