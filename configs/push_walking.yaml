@@ -14,3 +14,5 @@ kind: velocity
 duration: 3.0
 record_every: 40
 chunk_size: 8
+sim:
+  init_qpos_noise: 0.01  # rad: seeds differ in the initial pose

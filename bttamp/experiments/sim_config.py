@@ -24,6 +24,7 @@ class CassieSimSection(Section):
     gyro_std: float = 0.0  # rad/s
     accel_std: float = 0.0  # m/s^2
     encoder_std: float = 0.0  # rad
+    init_qpos_noise: float = pydantic.Field(0.0, ge=0)  # rad, uniform on the home joints per seed
 
     def env_config(self) -> CassieEnvConfig:
         model = CassieModelConfig(
@@ -35,4 +36,7 @@ class CassieSimSection(Section):
         noise = SensorNoise(
             gyro_std=self.gyro_std, accel_std=self.accel_std, encoder_std=self.encoder_std
         )
-        return CassieEnvConfig(model=model, control_dt=self.control_dt, noise=noise)
+        return CassieEnvConfig(
+            model=model, control_dt=self.control_dt, noise=noise,
+            init_qpos_noise=self.init_qpos_noise,
+        )  # fmt: skip
