@@ -162,6 +162,10 @@ def pelvis_yaw(quat: jax.Array) -> jax.Array:
     return jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
+# mjx.Data fields that carry state from one physics step to the next.
+_STATE = ("qpos", "qvel", "act", "qacc_warmstart", "time", "mocap_pos", "mocap_quat", "history")
+
+
 class CassieEnv(Env):
     """Menagerie Cassie with MJX physics; see the module docstring for the interface."""
 
@@ -228,7 +232,9 @@ class CassieEnv(Env):
         data, _ = jax.lax.scan(physics, data, None, length=self.substeps)
         finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
         frozen = sim.health.frozen | ~finite
-        data = jax.tree.map(lambda new, old: jnp.where(frozen, old, new), data, sim.data)
+        # Freeze the integration state only: derived fields are recomputed from it next step.
+        keep = lambda new, old: jnp.where(frozen, old, new)
+        data = data.replace(**{f: keep(getattr(data, f), getattr(sim.data, f)) for f in _STATE})
         time = jnp.where(frozen, sim.time, sim.time + self.config.control_dt)
         stepped = sim.replace(data=data, time=time)
         stepped = stepped.replace(gait=self._update_gait(stepped, sim.gait))
