@@ -114,7 +114,14 @@ def main(argv: list[str] | None = None) -> int:
     from bttamp.sim.assets import AssetError
     from bttamp.sweep import SweepError
 
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    # Flags may come after the overrides (``run CONFIG a=1 --overwrite b=2``).
+    args, extra = parser.parse_known_args(argv)
+    stray = [e for e in extra if "=" not in e or e.startswith("-")]
+    if stray or (extra and not hasattr(args, "overrides")):
+        parser.error(f"unrecognized arguments: {' '.join(stray or extra)}")
+    if extra:
+        args.overrides = [*args.overrides, *extra]
     try:
         return args.func(args)
     except (ConfigError, RunExistsError, SweepError, AssetError) as e:

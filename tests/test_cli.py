@@ -95,3 +95,11 @@ def test_main_job_runs_end_to_end_small(tmp_path):
     for name in ("pushes.csv", "com_travel_heatmap.png", "time_to_fall_polar.png",
                  "com_phase_portrait.png", "rollout_0.rrd"):  # fmt: skip
         assert (run / name).stat().st_size > 0, name
+
+
+def test_flags_may_follow_overrides(toy, tmp_path):
+    assert cli.main(["run", str(toy), "n=2", "--overwrite", "seed=4"]) == 0
+    text = (tmp_path / "results" / "toy" / "default" / "config.yaml").read_text()
+    assert "n: 2" in text and "seed: 4" in text
+    with pytest.raises(SystemExit):
+        cli.main(["run", str(toy), "n=2", "--no-such-flag"])
