@@ -162,6 +162,10 @@ def pelvis_yaw(quat: jax.Array) -> jax.Array:
     return jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
+def _finite(data: mjx.Data) -> jax.Array:
+    return jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+
+
 # mjx.Data fields that carry state from one physics step to the next.
 _STATE = ("qpos", "qvel", "act", "qacc_warmstart", "time", "mocap_pos", "mocap_quat", "history")
 
@@ -216,7 +220,7 @@ class CassieEnv(Env):
             accel_bias=cfg.accel_bias_std * jax.random.normal(k_ab, (3,)),
             rng=k_sim,
         )
-        sim = sim.replace(health=self._health(sim))
+        sim = sim.replace(health=self._health(sim, _finite(data)))
         obs, sim = self._observe(sim)
         zero = jnp.zeros(())
         return State(sim, obs, zero, zero, metrics={}, info={})
@@ -230,7 +234,7 @@ class CassieEnv(Env):
             return mjx.step(self.sys, d), None
 
         data, _ = jax.lax.scan(physics, data, None, length=self.substeps)
-        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+        finite = _finite(data)
         frozen = sim.health.frozen | ~finite
         # Freeze the integration state only: derived fields are recomputed from it next step.
         keep = lambda new, old: jnp.where(frozen, old, new)
@@ -238,8 +242,7 @@ class CassieEnv(Env):
         time = jnp.where(frozen, sim.time, sim.time + self.config.control_dt)
         stepped = sim.replace(data=data, time=time)
         stepped = stepped.replace(gait=self._update_gait(stepped, sim.gait))
-        health = self._health(stepped)
-        stepped = stepped.replace(health=health.replace(frozen=frozen, nan=health.nan | ~finite))
+        stepped = stepped.replace(health=self._health(stepped, finite))
         obs, stepped = self._observe(stepped)
         done = (stepped.health.fallen | stepped.health.frozen).astype(jnp.float32)
         return state.replace(pipeline_state=stepped, obs=obs, done=done)
@@ -279,7 +282,8 @@ class CassieEnv(Env):
         rel_x = lambda stance: self._rel_x(sim.data, stance)
         return advance_gait(gait, contact, spring, sim.time, rel_x, self.config)
 
-    def _health(self, sim: CassieSim) -> Health:
+    def _health(self, sim: CassieSim, finite: jax.Array) -> Health:
+        """Sticky flags; ``finite`` is whether the step just taken stayed finite."""
         cfg, data = self.config, sim.data
         up = data.xmat[self.index.pelvis].reshape(3, 3)[2, 2]
         fallen = (data.qpos[2] < cfg.min_pelvis_height) | (up < jnp.cos(cfg.max_tilt))
@@ -287,7 +291,7 @@ class CassieEnv(Env):
         lo, hi = self.index.limited_range[:, 0], self.index.limited_range[:, 1]
         tol = cfg.joint_limit_tolerance
         violation = jnp.any((q < lo - tol) | (q > hi + tol))
-        nan = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
+        nan = ~finite
         return Health(
             fallen=sim.health.fallen | fallen,
             nan=sim.health.nan | nan,
