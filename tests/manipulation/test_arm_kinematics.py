@@ -67,33 +67,68 @@ def test_ik_reports_unreachable_poses(kin):
     assert not r.ok and "unreachable" in r.reason and r.pos_err > 0.3
 
 
+def _rack_views(kin, sc, d, T_marker, rng):
+    """Camera poses looking down at the rack marker from 0.15-0.40 m (the camera is 70 mm off
+    the flange axis, along world -y of a downward flange), level and tilted by up to 12 deg."""
+    R_down = np.diag([1.0, -1.0, -1.0])
+    for z in (0.15, 0.22, 0.30, 0.40):
+        for tilt in (0.0, 12.0):
+            ax = rng.normal(size=3)
+            ax *= math.radians(rng.uniform(0.5, 1.0) * tilt) / np.linalg.norm(ax)
+            off = [rng.uniform(-0.02, 0.02), -0.07 + rng.uniform(-0.02, 0.02), z]
+            R = mujoco_rot(ax) @ R_down
+            r = kin.ik(se3(T_marker[:3, 3] + off, R), K.HOME_Q)
+            assert r.ok, r.reason
+            d.qpos[sc.arm_qpos] = r.q
+            mujoco.mj_forward(sc.model, d)
+            yield z
+
+
+def mujoco_rot(rotvec) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(q, rotvec / max(np.linalg.norm(rotvec), 1e-12),
+                              float(np.linalg.norm(rotvec)))  # fmt: skip
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, q)
+    return R.reshape(3, 3)
+
+
 @pytest.mark.skipif(os.environ.get("MUJOCO_GL") not in ("egl", "osmesa"), reason="no GL")
-def test_fiducial_detection_recovers_the_rack_pose_within_2mm(kin):
+@pytest.mark.parametrize("width,height", [(640, 480), (320, 240)])
+def test_fiducial_detection_recovers_the_rack_pose_within_2mm(kin, width, height):
+    """The rack marker's pose from rendered images at 0.15-0.40 m, level and tilted: position
+    within 1 mm (half the issue's 2 mm) with the edge-line corners; OpenCV's sub-pixel corners
+    shrink the marker in the image (a systematic depth error, the measured source of the old
+    2.19 mm at 0.3 m), the edge-line corners do not. Corners are checked against the marker's
+    true corners projected with the camera matrix (an independent reference)."""
     from bttamp.sim.arm_render import WristCamera
 
     sc = make_arm_scene()
     m, d = sc.model, sc.home_data()
     site = m.site("marker_rack").id
     T_marker = se3(d.site_xpos[site].copy(), d.site_xmat[site].reshape(3, 3).copy())
-    cam = WristCamera(m, K.CAMERA, 640, 480)
-    # flange looking down, 0.22 m above; the camera sits 70 mm off the flange axis (world -y
-    # of the flange when the flange's y points along world -y)
-    R_down = np.diag([1.0, -1.0, -1.0])
-    p = T_marker[:3, 3] + [0.0, -0.07, 0.22]
-    r = kin.ik(se3(p, R_down), K.HOME_Q)
-    assert r.ok, r.reason
-    d.qpos[sc.arm_qpos] = r.q
-    mujoco.mj_forward(m, d)
-    frames = cam.capture(d, depth=False, seg=False)
-    found = [x for x in detect_markers(frames.rgb, cam.K, K.MARKER_SIZE, K.ARUCO_DICT)
-             if x.marker_id == K.MARKER_IDS["tool_rack"]]  # fmt: skip
-    if not found:
-        import cv2
-
-        cv2.imwrite("/tmp/rack_view.png", frames.rgb[:, :, ::-1])
-    assert found, "rack marker not detected (image in /tmp/rack_view.png)"
-    T_est = cam.pose(d) @ found[0].T_cam_marker
-    dp, da = pose_error(T_est, T_marker)
-    assert dp < 2e-3, dp
-    assert da < math.radians(2.0), math.degrees(da)
+    cam = WristCamera(m, K.CAMERA, width, height, fast=True)
+    h = 0.5 * K.MARKER_SIZE
+    corners = np.array([[-h, h, 0, 1], [h, h, 0, 1], [h, -h, 0, 1], [-h, -h, 0, 1.0]])
+    worst, scale = {"edges": 0.0, "subpix": 0.0}, {"edges": [], "subpix": []}
+    for z in _rack_views(kin, sc, d, T_marker, np.random.default_rng(3)):
+        rgb = cam.capture(d, depth=False, seg=False).rgb
+        T_cam = cam.pose(d)
+        P = (np.linalg.inv(T_cam) @ T_marker @ corners.T)[:3]
+        uv = (cam.K @ P)[:2] / P[2]  # (2, 4) true corners, px
+        for refine in worst:
+            found = [x for x in detect_markers(rgb, cam.K, K.MARKER_SIZE, K.ARUCO_DICT, refine)
+                     if x.marker_id == K.MARKER_IDS["tool_rack"]]  # fmt: skip
+            assert found, f"rack marker not detected at {z} m ({refine})"
+            dp, da = pose_error(T_cam @ found[0].T_cam_marker, T_marker)
+            c = found[0].corners
+            scale[refine].append(np.linalg.norm(c[0] - c[2]) / np.linalg.norm(uv[:, 0] - uv[:, 2]))
+            if refine == "edges":
+                assert dp < 1e-3, (z, dp)
+                if width == 640:
+                    assert da < math.radians(1.5), (z, math.degrees(da))
+            worst[refine] = max(worst[refine], dp)
     cam.close()
+    assert np.mean(scale["subpix"]) < 0.999  # corners pulled inward
+    assert abs(np.mean(scale["edges"]) - 1.0) < 0.5 * abs(np.mean(scale["subpix"]) - 1.0)
+    assert worst["edges"] < 0.5 * worst["subpix"], worst
