@@ -1,0 +1,752 @@
+"""The insertion state machine as a pure JAX tick (thesis §5.5, Fig. 5.4-5.5, eq. 5.6-5.14).
+
+The same trees as the host (``insertion_tree.insert_tree``, ``unplug_tree``: Meet -> Retry(Recover,
+Search, Retry(Fallback(Embed, ForceFailure(Deconflict)))) -> Lock -> PullTest, then Unlock ->
+Extract) are compiled with ``bt.compile`` (node-table engine) against JAX leaves that transcribe
+the host phases of ``insertion_phases`` line by line: the same contact-state classification
+(``insertion_contact.classify`` with ``xp=jax.numpy``, thresholds from the same
+``ConnectorParams``), the same ``PhaseParams``, the same commands. The compliance controller
+(eq. 5.6, 5.8, 5.9: ``pi = K_px (x_d - x) + K_pf (lambda_d - lambda_hat) + v_ff``, clipped, then
+``speedj``: q_ref += J^-1 pi dt) and the F/T low-pass filter of ``insertion_control`` are JAX
+too, so ``policy(obs, state) -> (ctrl, press, state)`` is one jittable, vmappable function that
+drives the C-MuJoCo bench on the host and the MJX bench in a batched ``lax.scan``
+(``insertion_jax_plant``).
+
+Blackboard (dict pytree, float32; every leaf has the same five ports, defaults ``{key}``):
+
+| key | shape | what |
+| --- | --- | --- |
+| ``obs`` | (13,) | x (6) TCP pose m / rotvec rad, lam (6) filtered wrench on the environment N / N m, depth m |
+| ``conn`` | (13,) | per-trial ``ConnectorParams`` numbers (``CONN``), lock code, spiral length, mouth height |
+| ``mem`` | (``MEM.size``,) | the ``InsertionMemory`` (``MEM``: meet pose, search origin and clock, misses, lock, ...) and the outcome log |
+| ``scratch`` | (``SCRATCH``,) | the running leaf's own state (start pose, stage, timers); re-set on its first tick |
+| ``cmd`` | (31,) | the ``Command``: x_d, v_ff, lam_d, kp_x, kp_f (6 each), press |
+
+Deviations from the host phases (documented, none reached in the Table 5.4 trials measured so
+far unless stated): Meet beside the port (the tip passes the mouth by d + miss_margin with no
+contact) fails at once instead of sweeping for the port's wall; Search is the spiral of eq.
+5.12-5.14 for every strategy (the host's ``edge`` search of the rectangular ports is not
+transcribed); at most ``MAX_MISSES`` misses are remembered; the host's float64 becomes float32.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from bttamp import bt
+from bttamp.bt import FAILURE, RUNNING, SUCCESS
+from bttamp.manipulation.knowledge import LockType
+from bttamp.manipulation.skills import insertion_search as srch
+from bttamp.manipulation.skills.insertion_contact import (
+    BOTTOMED,
+    ENTERED,
+    JAMMED,
+    MISSED,
+    ConnectorParams,
+    PhaseParams,
+    classify,
+)
+from bttamp.manipulation.skills.insertion_phases import PHASES, SearchConfig
+from bttamp.manipulation.skills.insertion_tree import insert_tree, unplug_tree
+
+__all__ = [
+    "CONN",
+    "LOCK_CODES",
+    "MAX_MISSES",
+    "MEM",
+    "PHASE_NAMES",
+    "InsertionPolicy",
+    "PlantObs",
+    "PolicyState",
+    "conn_vector",
+    "jax_registry",
+    "rotvec",
+    "spiral_path",
+]
+
+PHASE_NAMES = tuple(PHASES)  # Meet Recover Search Embed Deconflict Lock PullTest Unlock Extract
+LOCK_CODES = {LockType.NULL: 0, LockType.PUSH: 1, LockType.TWIST: 2, LockType.SCREW: 3,
+              LockType.TABBED: 4}  # fmt: skip
+MAX_MISSES = 16
+SCRATCH = 32
+_F32 = jnp.float32
+
+
+class _Layout:
+    """Named slices of a flat float32 vector (the blackboard's ``mem``/``conn`` entries)."""
+
+    def __init__(self, **sizes: int):
+        self.slices, o = {}, 0
+        for name, n in sizes.items():
+            self.slices[name] = (o, n)
+            o += n
+        self.size = o
+
+    def get(self, v, name):
+        o, n = self.slices[name]
+        return v[o] if n == 1 else v[o : o + n]
+
+    def set(self, v, name, value, when=True):
+        o, n = self.slices[name]
+        value = jnp.asarray(value, _F32)
+        if n == 1:
+            return v.at[o].set(jnp.where(when, value, v[o]))
+        return v.at[o : o + n].set(jnp.where(when, jnp.reshape(value, (n,)), v[o : o + n]))
+
+    def init(self, **values) -> np.ndarray:
+        v = np.zeros(self.size, np.float32)
+        for k, x in values.items():
+            o, n = self.slices[k]
+            v[o : o + n] = x
+        return v
+
+
+CONN = _Layout(meet_force=1, embed_force=1, embed_depth=1, twist_angle=1, jam_force=1,
+               jam_lateral=1, found_travel=1, depth_tol=1, miss_margin=1, pull_travel=1,
+               lock=1, n_path=1, mouth=1)  # fmt: skip
+MEM = _Layout(x_meet=6, search_x0=6, has_search=1, search_clock=1, entry_xy=2, has_entry=1,
+              misses=2 * MAX_MISSES, n_miss=1, missed=1, resume=1, pressing=1, locked=1, jams=1,
+              state=1, ok_t=len(PHASE_NAMES), search_pending=1, search_valid=1)  # fmt: skip
+_NAN = float("nan")
+
+
+def mem_init() -> np.ndarray:
+    """The memory of a fresh trial (no meet, no search, no misses; outcome times NaN)."""
+    return MEM.init(ok_t=np.full(len(PHASE_NAMES), np.nan), search_pending=np.nan,
+                    search_valid=np.nan)  # fmt: skip
+
+
+def conn_vector(p: ConnectorParams, n_path: int, mouth: float) -> np.ndarray:
+    """(CONN.size,) float32 per-trial connector numbers of ``p`` (``CONN`` layout)."""
+    return CONN.init(meet_force=p.meet_force, embed_force=p.embed_force,
+                     embed_depth=p.embed_depth, twist_angle=p.twist_angle, jam_force=p.jam_force,
+                     jam_lateral=p.jam_lateral, found_travel=p.found_travel,
+                     depth_tol=p.depth_tol, miss_margin=p.miss_margin,
+                     pull_travel=p.pull_travel, lock=LOCK_CODES[p.lock], n_path=n_path,
+                     mouth=mouth)  # fmt: skip
+
+
+def spiral_path(cfg: SearchConfig, r_max: float) -> np.ndarray:
+    """(n, 3) the host Search's spiral pattern (eq. 5.12-5.14) out to ``r_max`` m, as
+    ``insertion_phases.Search._pattern``: the origin, then ``spiral(archimedes_steps)`` from
+    beta0 = -pi/4. The step sequence does not depend on the radius (it only ends the loop), so a
+    connector of search radius R uses the first ``spiral_length(cfg, R)`` points."""
+    db, dr = srch.archimedes_steps(cfg.pitch, cfg.speed * cfg.dt, r_max)
+    return np.vstack([np.zeros(3), srch.spiral(db, dr, beta0=-math.pi / 4)])
+
+
+def spiral_length(cfg: SearchConfig, r: float) -> int:
+    """Number of pattern points of the host spiral for search radius ``r`` m."""
+    return len(srch.archimedes_steps(cfg.pitch, cfg.speed * cfg.dt, r)[0]) + 1
+
+
+def rotvec(R):
+    """(3,) rotation vector of a rotation matrix (3, 3), angle in [0, pi] (``mju_quat2Vel``)."""
+    c = jnp.clip(0.5 * (jnp.trace(R) - 1.0), -1.0, 1.0)
+    a = jnp.arccos(c)
+    w = jnp.stack([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    s = jnp.sin(a)
+    k = jnp.where(s > 1e-6, a / (2.0 * jnp.where(s > 1e-6, s, 1.0)), 0.5 + a * a / 12.0)
+    return k * w
+
+
+# --------------------------------------------------------------------------- commands
+def _cmd(x_d, v_ff, lam_d, kp_x, kp_f, press=0.0):
+    return jnp.concatenate([jnp.asarray(a, _F32).reshape(6) for a in (x_d, v_ff, lam_d, kp_x, kp_f)]
+                           + [jnp.asarray(press, _F32).reshape(1)])  # fmt: skip
+
+
+def _v6(*a):
+    return jnp.stack([jnp.asarray(v, _F32) for v in a])
+
+
+_Z6 = np.zeros(6, np.float32)
+
+
+def _hold(x, press, k: PhaseParams):
+    return _cmd(x, _Z6, _Z6, np.full(6, k.kp_pos, np.float32), _Z6, press)
+
+
+class _Obs(NamedTuple):
+    t: jax.Array
+    x: jax.Array
+    lam: jax.Array
+    depth: jax.Array
+
+
+def _params(c) -> ConnectorParams:
+    """ConnectorParams with traced numbers (what ``classify`` reads)."""
+    g = lambda n: CONN.get(c, n)  # noqa: E731
+    return ConnectorParams("jax", LockType.NULL, g("meet_force"), g("embed_force"),
+                           g("embed_depth"), 0.0, g("twist_angle"), g("jam_force"),
+                           g("jam_lateral"), g("found_travel"), g("depth_tol"), g("miss_margin"),
+                           g("pull_travel"))  # fmt: skip
+
+
+def _log(mem, name, t, ok):
+    """Records a SUCCESS of phase ``name`` at time ``t`` (when ``ok``) in the outcome log."""
+    i = PHASE_NAMES.index(name)
+    o, _ = MEM.slices["ok_t"]
+    return mem.at[o + i].set(jnp.where(ok, t, mem[o + i]))
+
+
+def _status(fail, done):
+    return jnp.where(fail, FAILURE, jnp.where(done, SUCCESS, RUNNING)).astype(jnp.int32)
+
+
+# --------------------------------------------------------------------------- leaves
+class _Leaves:
+    """The JAX phase leaves; each is ``fn(inputs, ctx) -> (status, outputs)``."""
+
+    def __init__(self, k: PhaseParams, cfg: SearchConfig, path: np.ndarray, control_dt: float):
+        self.k, self.cfg = k, cfg
+        self.path = jnp.asarray(path[:, :2], _F32)
+        self.control_dt = control_dt
+
+    # shared helpers -----------------------------------------------------
+    @staticmethod
+    def _unpack(i, ctx):
+        o = i["obs"]
+        return _Obs(ctx.time, o[:6], o[6:12], o[12]), i["conn"], i["mem"], i["scratch"]
+
+    @staticmethod
+    def _out(status, mem, sc, cmd):
+        return status, {"mem": mem, "scratch": sc, "cmd": cmd}
+
+    def _skipped(self, i, x0, mem):
+        """Whether pattern point ``i`` lies within ``miss_skip`` of a recorded miss."""
+        xy = x0[:2] + self.path[jnp.clip(i, 0, self.path.shape[0] - 1)]
+        ms = MEM.get(mem, "misses").reshape(MAX_MISSES, 2)
+        valid = jnp.arange(MAX_MISSES) < MEM.get(mem, "n_miss")
+        d = jnp.linalg.norm(xy[None] - ms, axis=-1)
+        return jnp.any(valid & (d < self.k.miss_skip))
+
+    def _advance(self, i, n, x0, mem):
+        """Host ``while i < len(path) and skip[i]: i += 1``."""
+        return jax.lax.while_loop(lambda j: (j < n) & self._skipped(j, x0, mem), lambda j: j + 1, i)
+
+    @staticmethod
+    def _add_miss(mem, xy, when):
+        n = MEM.get(mem, "n_miss")
+        o, _ = MEM.slices["misses"]
+        j = jnp.clip(n, 0, MAX_MISSES - 1).astype(jnp.int32)
+        ok = when & (n < MAX_MISSES)
+        mem = mem.at[o + 2 * j].set(jnp.where(ok, xy[0], mem[o + 2 * j]))
+        mem = mem.at[o + 2 * j + 1].set(jnp.where(ok, xy[1], mem[o + 2 * j + 1]))
+        return MEM.set(mem, "n_miss", n + 1, ok)
+
+    # Meet -----------------------------------------------------------------
+    def meet(self, i, ctx):
+        """``insertion_phases.Meet``, stage "down" (eq. 5.11); beside the port: FAILURE."""
+        k = self.k
+        ob, c, mem, sc = self._unpack(i, ctx)
+        x0 = jnp.where(ctx.first, ob.x, sc[:6])
+        sc = sc.at[:6].set(x0)
+        el = ctx.elapsed
+        press = -ob.lam[2]  # v_dir . f with v_dir = -z (5.11)
+        beside = ob.depth > CONN.get(c, "embed_depth") + CONN.get(c, "miss_margin")
+        timeout = el > k.meet_timeout + 30.0
+        met = press >= CONN.get(c, "meet_force")
+        fail = timeout | (met & beside) | (~met & beside) | (~met & (el > k.meet_timeout))
+        done = ~timeout & met & ~beside
+        mem = MEM.set(mem, "x_meet", ob.x, done)
+        mem = _log(mem, "Meet", ob.t, done)
+        v = k.meet_speed
+        x_d = x0.at[2].add(-v * el)
+        run = _cmd(x_d, _v6(0, 0, -v, 0, 0, 0), _Z6, np.full(6, k.kp_pos, np.float32), _Z6)
+        cmd = jnp.where(fail | done, _hold(ob.x, MEM.get(mem, "pressing"), k), run)
+        return self._out(_status(fail, done), mem, sc, cmd)
+
+    # Recover --------------------------------------------------------------
+    def recover(self, i, ctx):
+        """``insertion_phases.Recover``: first attempt SUCCESS; else lift, re-centre."""
+        k = self.k
+        ob, c, mem, sc = self._unpack(i, ctx)
+        # start (first tick): scratch = x0 (6), first, stage, target (2), has_target, x_up (6)
+        first_attempt = MEM.get(mem, "has_search") == 0
+        clock = MEM.get(mem, "search_clock")
+        s0 = MEM.get(mem, "search_x0")
+        shift = ((MEM.get(mem, "missed") > 0) & (MEM.get(mem, "n_miss") > 0)
+                 & jnp.isfinite(clock) & ~first_attempt)  # fmt: skip
+        nm = jnp.clip(MEM.get(mem, "n_miss") - 1, 0, MAX_MISSES - 1).astype(jnp.int32)
+        q = MEM.get(mem, "misses").reshape(MAX_MISSES, 2)[nm]
+        o = s0[:2]
+        rho = jnp.linalg.norm(q - o)
+        u = jnp.where(rho > 1e-9, (q - o) / jnp.where(rho > 1e-9, rho, 1.0), 0.0)
+        s_new = s0.at[:2].set(o - jnp.maximum(k.miss_shift * rho, k.miss_skip) * u)
+        s_new = jnp.where(shift, s_new, s0)
+        clock = jnp.where(shift, 0.0, clock)
+        n = CONN.get(c, "n_path").astype(jnp.int32)
+        fin = jnp.isfinite(clock)
+        i0 = jnp.floor(jnp.where(fin, clock, 0.0) / self.cfg.dt + 1e-3).astype(jnp.int32)
+        i1 = self._advance(i0, n, s_new, mem)
+        clock = jnp.where(fin, i1 * self.cfg.dt, clock)
+        has_t = fin & (i1 < n)
+        target = s_new[:2] + self.path[jnp.clip(i1, 0, self.path.shape[0] - 1)]
+        start = ctx.first & ~first_attempt
+        mem = MEM.set(mem, "search_x0", s_new, start)
+        mem = MEM.set(mem, "search_clock", clock, start)
+        sc0 = sc.at[:6].set(ob.x).at[6].set(first_attempt.astype(_F32)).at[7].set(0.0)
+        sc0 = sc0.at[8:10].set(target).at[10].set(has_t.astype(_F32))
+        sc = jnp.where(ctx.first, sc0, sc)
+        x0, first, stage, tgt, has_tgt = sc[:6], sc[6] > 0, sc[7], sc[8:10], sc[10] > 0
+        # step
+        timeout = ctx.elapsed > (CONN.get(c, "embed_depth") + 0.02) / k.recover_speed + 3.0
+        up = ob.depth <= -k.recover_lift
+        lifting = stage == 0
+        to_move = lifting & up
+        sc = sc.at[7].set(jnp.where(to_move, 1.0, stage))
+        sc = sc.at[11:17].set(jnp.where(to_move, ob.x, sc[11:17]))
+        x_up = sc[11:17]
+        x_d = x_up.at[:2].set(tgt)
+        there = jnp.linalg.norm(ob.x[:2] - tgt) < 2e-4
+        moving = ~lifting | to_move
+        fail = ~first & (~has_tgt | timeout)
+        done = first | (~fail & moving & there)
+        recentred = done & ~first
+        mem = MEM.set(mem, "resume", 1.0, recentred)
+        mem = MEM.set(mem, "missed", 0.0, recentred)
+        mem = _log(mem, "Recover", ob.t, done)
+        # lift (insertion_phases.lift): rise from x0 z at recover_speed, rotation held at x0
+        xl = ob.x.at[2].set(x0[2] + k.recover_speed * ctx.elapsed).at[3:].set(x0[3:])
+        kw, kp = k.kp_weak, k.kp_pos
+        lift_cmd = _cmd(xl, _v6(0, 0, k.recover_speed, 0, 0, 0), _Z6,
+                        _v6(kw, kw, kp, kp, kp, kp), _v6(k.kf_lin, k.kf_lin, 0, 0, 0, 0))  # fmt: skip
+        move_cmd = _cmd(x_d, _Z6, _Z6, np.full(6, kp, np.float32), _Z6)
+        cmd = jnp.where(moving, move_cmd, lift_cmd)
+        cmd = jnp.where(fail | done, _hold(ob.x, MEM.get(mem, "pressing"), k), cmd)
+        return self._out(_status(fail, done), mem, sc, cmd)
+
+    # Search ---------------------------------------------------------------
+    def search(self, i, ctx):
+        """``insertion_phases.Search`` with the spiral (eq. 5.12-5.14) and the dip circle."""
+        k, cfg = self.k, self.cfg
+        ob, c, mem, sc = self._unpack(i, ctx)
+        p = _params(c)
+        # start: scratch = x0 (6), clock, t_last, dip_on, t_dip, x_dip (2)
+        resume = (MEM.get(mem, "resume") > 0) & (MEM.get(mem, "has_search") > 0)
+        x0s = jnp.where(resume, MEM.get(mem, "search_x0"), ob.x)
+        clk = jnp.where(resume, MEM.get(mem, "search_clock"), 0.0)
+        sc0 = sc.at[:6].set(x0s).at[6].set(clk).at[7].set(ob.t).at[8].set(0.0)
+        sc = jnp.where(ctx.first, sc0, sc)
+        mem = MEM.set(mem, "resume", 0.0, ctx.first)
+        mem = MEM.set(mem, "search_x0", sc[:6], ctx.first)
+        mem = MEM.set(mem, "has_search", 1.0, ctx.first)
+        x0, clock, t_last, dip_on, t_dip, x_dip = sc[:6], sc[6], sc[7], sc[8] > 0, sc[9], sc[10:12]
+        clock_prev = clock
+        # step
+        s = classify(p, ob.lam, ob.depth, xp=jnp)
+        mem = MEM.set(mem, "state", s)
+        missed = s == MISSED
+        entered = (s == ENTERED) | (s == JAMMED) | (s == BOTTOMED)
+        dip = ob.depth >= jnp.minimum(0.5 * p.found_travel, k.dip)
+        new_dip = dip & ~dip_on
+        t_dip = jnp.where(new_dip, ob.t, t_dip)
+        x_dip = jnp.where(new_dip, ob.x[:2], x_dip)
+        dip_on = dip
+        dip = dip & (ob.t - t_dip < k.dip_time)
+        clock = jnp.where(dip, clock, clock + (ob.t - t_last))
+        n = CONN.get(c, "n_path").astype(jnp.int32)
+        i0 = jnp.floor(clock / cfg.dt + 1e-3).astype(jnp.int32)
+        i1 = self._advance(i0, n, x0, mem)
+        clock = jnp.where(i1 > i0, i1 * cfg.dt, clock)
+        exhausted = (i1 >= n) | (ctx.elapsed > k.search_timeout)
+        fail = missed | (~entered & exhausted)
+        done = ~missed & entered
+        sc = sc.at[6].set(clock).at[7].set(ob.t).at[8].set(dip_on.astype(_F32))
+        sc = sc.at[9].set(t_dip).at[10:12].set(x_dip)
+        mem = self._add_miss(mem, ob.x[:2], missed)
+        mem = MEM.set(mem, "missed", 1.0, missed)
+        mem = MEM.set(mem, "entry_xy", ob.x[:2], done)
+        mem = MEM.set(mem, "has_entry", 1.0, done)
+        mem = MEM.set(mem, "search_clock", jnp.where(done, clock_prev, clock), ~missed)
+        mem = MEM.set(mem, "search_clock", jnp.inf, ~missed & ~entered & exhausted)
+        # outcome log: a Search success counts unless a miss follows before the next Search
+        pend = MEM.get(mem, "search_pending")
+        mem = MEM.set(mem, "search_valid", pend, ctx.first & jnp.isfinite(pend))
+        mem = MEM.set(mem, "search_pending", _NAN, ctx.first)
+        mem = MEM.set(mem, "search_pending", ob.t, done)
+        # command
+        kr = k.kp_pos if k.search_compliant_rot == 0 else k.kp_weak
+        kp = k.kp_pos
+        t = ob.t - t_dip
+        eta = cfg.pitch / k.dip_time
+        w = 2 * math.pi * k.dip_turns / k.dip_time
+        xy_dip = x_dip + eta * t * jnp.sin(w * t + jnp.array([0.5 * math.pi, 0.0]))  # (5.15)
+        xy = jnp.where(dip, xy_dip, x0[:2] + self.path[jnp.clip(i1, 0, self.path.shape[0] - 1)])
+        x_d = x0.at[:2].set(xy)
+        yaw_soft = dip & (k.dip_yaw > 0)
+        kp_x = _v6(kp, kp, 0.0, kr, kr, jnp.where(yaw_soft, k.kp_weak, kp))
+        kf_r = 0.0 if kr == k.kp_pos else k.kf_rot
+        kp_f = _v6(2 * k.kf_lin, 2 * k.kf_lin, k.kf_lin, kf_r, kf_r,
+                   jnp.where(yaw_soft, k.kf_rot, 0.0))  # fmt: skip
+        run = _cmd(x_d, _Z6, _v6(0, 0, -p.meet_force, 0, 0, 0), kp_x, kp_f)
+        cmd = jnp.where(fail | done, _hold(ob.x, MEM.get(mem, "pressing"), k), run)
+        return self._out(_status(fail, done), mem, sc, cmd)
+
+    # Embed ----------------------------------------------------------------
+    def embed(self, i, ctx):
+        """``insertion_phases.Embed``: force ramp, jam/stall/timeout, lateral probe, misses."""
+        k = self.k
+        ob, c, mem, sc = self._unpack(i, ctx)
+        p = _params(c)
+        # scratch: x0 (6), jam_on, t_jam, best, t_best, probe_on, t_probe, j, xb (6) at 13..18
+        sc0 = sc.at[:6].set(ob.x).at[6].set(0.0).at[8].set(ob.depth).at[9].set(ob.t)
+        sc = jnp.where(ctx.first, sc0.at[10].set(0.0), sc)
+        x0 = sc[:6]
+        already = MEM.get(mem, "missed") > 0
+        s = classify(p, ob.lam, ob.depth, xp=jnp)
+        probing = sc[10] > 0
+        start_probe = ~already & ~probing & (s == BOTTOMED)
+        sc = jnp.where(start_probe, sc.at[10].set(1.0).at[11].set(ob.t).at[12].set(0.0)
+                       .at[13:19].set(ob.x), sc)  # fmt: skip
+        in_probe = ~already & (sc[10] > 0)
+        # probe (Embed._probe)
+        xb, j, tp = sc[13:19], sc[12], sc[11]
+        moved = jnp.linalg.norm(ob.x[:2] - xb[:2])
+        probe_miss = in_probe & (moved > k.probe_travel)
+        nxt = in_probe & ~probe_miss & (ob.t - tp >= k.probe_time)
+        j = jnp.where(nxt, j + 1, j)
+        tp = jnp.where(nxt, ob.t, tp)
+        probe_done = nxt & (j >= 4)
+        sc = jnp.where(in_probe, sc.at[11].set(tp).at[12].set(j), sc)
+        dirs = jnp.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]], _F32)
+        u = dirs[jnp.clip(j, 0, 3).astype(jnp.int32)]
+        kw, kf, kr = k.kp_weak, k.kf_lin, k.kf_rot
+        probe_cmd = _cmd(xb, _Z6, _v6(k.probe_force * u[0], k.probe_force * u[1], -p.meet_force,
+                                      0, 0, 0),
+                         _v6(0, 0, 0, kw, kw, kw), _v6(2 * kf, 2 * kf, kf, kr, kr, kr))  # fmt: skip
+        # the ramp (not probing)
+        ramp = ~already & ~in_probe
+        missed_now = ramp & (s == MISSED)
+        jam = ramp & ~missed_now & (s == JAMMED)
+        t_jam = jnp.where(jam & (sc[6] == 0), ob.t, sc[7])
+        jam_fail = jam & (ob.t - t_jam >= k.jam_time)
+        sc = jnp.where(ramp, sc.at[6].set(jam.astype(_F32)).at[7].set(t_jam), sc)
+        better = ramp & ~missed_now & ~jam_fail & (ob.depth > sc[8] + 1e-4)
+        sc = jnp.where(better, sc.at[8].set(ob.depth).at[9].set(ob.t), sc)
+        going = ramp & ~missed_now & ~jam_fail
+        stall = going & (ob.t - sc[9] > k.stall_time)
+        tout = going & ~stall & (ctx.elapsed > k.embed_timeout)
+        f = jnp.minimum(p.meet_force + k.embed_rate * p.embed_force * ctx.elapsed,
+                        1.2 * p.jam_force)  # fmt: skip
+        ramp_cmd = _cmd(x0, _Z6, _v6(0, 0, -f, 0, 0, 0), _v6(kw, kw, 0, kw, kw, kw),
+                        _v6(kf, kf, kf, kr, kr, kr))  # fmt: skip
+        # _miss: first miss of this attempt records the entry point
+        miss = probe_miss | missed_now
+        rec = miss & ~already & (MEM.get(mem, "has_entry") > 0)
+        mem = self._add_miss(mem, MEM.get(mem, "entry_xy"), rec)
+        mem = MEM.set(mem, "missed", 1.0, miss)
+        mem = MEM.set(
+            mem, "state", jnp.where(probe_miss, MISSED, jnp.where(probe_done, BOTTOMED, s))
+        )
+        mem = MEM.set(mem, "search_pending", _NAN, miss)  # that entry was no search success
+        fail = already | miss | jam_fail | stall | tout
+        done = probe_done
+        mem = _log(mem, "Embed", ob.t, done)
+        cmd = jnp.where(in_probe, probe_cmd, ramp_cmd)
+        cmd = jnp.where(fail | done, _hold(ob.x, MEM.get(mem, "pressing"), k), cmd)
+        return self._out(_status(fail, done), mem, sc, cmd)
+
+    # Deconflict -----------------------------------------------------------
+    def deconflict(self, i, ctx):
+        """``insertion_phases.Deconflict``: zero wrench set point until the wrench is zeroed."""
+        k = self.k
+        ob, c, mem, sc = self._unpack(i, ctx)
+        missed = MEM.get(mem, "missed") > 0
+        mem = MEM.set(mem, "jams", MEM.get(mem, "jams") + 1, ctx.first & ~missed)
+        sc = jnp.where(ctx.first, sc.at[:6].set(ob.x).at[6].set(0.0), sc)
+        low = jnp.linalg.norm(ob.lam[:3]) < k.deconflict_force
+        t_ok = jnp.where(low & (sc[6] == 0), ob.t, sc[7])
+        sc = sc.at[6].set(low.astype(_F32)).at[7].set(t_ok)
+        done = ~missed & low & (ob.t - t_ok >= 0.1)
+        fail = missed | (~done & (ctx.elapsed > k.deconflict_timeout))
+        mem = _log(mem, "Deconflict", ob.t, done)
+        kf, kr = k.kf_lin, k.kf_rot
+        run = _cmd(sc[:6], _Z6, _Z6, np.full(6, k.kp_weak, np.float32), _v6(kf, kf, kf, kr, kr, kr))
+        cmd = jnp.where(fail | done, _hold(ob.x, MEM.get(mem, "pressing"), k), run)
+        return self._out(_status(fail, done), mem, sc, cmd)
+
+    # Lock / Unlock --------------------------------------------------------
+    def _turn(self, ob, x0, el, angle, press, pressing):
+        """``insertion_phases._Turn``: (fail, done, command)."""
+        k = self.k
+        T = jnp.maximum(jnp.abs(angle) / k.turn_speed, 1e-6)
+        yaw_d = x0[5] + angle * jnp.minimum(el / T, 1.0)
+        lag = yaw_d - ob.x[5]
+        fail = jnp.abs(lag) > k.turn_block
+        done = ~fail & (el >= T) & (jnp.abs(lag) < math.radians(2.0))
+        fail = fail | (~done & (el > T + 2.0))
+        kw, kf, kr = k.kp_weak, k.kf_lin, k.kf_rot
+        wz = jnp.where(el < T, jnp.sign(angle) * k.turn_speed, 0.0)
+        cmd = _cmd(x0.at[5].set(yaw_d), _v6(0, 0, 0, 0, 0, wz), _v6(0, 0, -press, 0, 0, 0),
+                   _v6(kw, kw, 0, kw, kw, k.kp_pos), _v6(kf, kf, kf, kr, kr, 0), pressing)  # fmt: skip
+        return fail, done, cmd
+
+    def _press(self, x0, el, force, duration, pressing):
+        """``insertion_phases._Press``: (done, command)."""
+        k = self.k
+        kw, kf, kr = k.kp_weak, k.kf_lin, k.kf_rot
+        cmd = _cmd(x0, _Z6, _v6(0, 0, -force, 0, 0, 0), _v6(kw, kw, 0, kw, kw, kw),
+                   _v6(kf, kf, kf, kr, kr, kr), pressing)  # fmt: skip
+        return el >= duration, cmd
+
+    def _lock(self, i, ctx, unlock: bool):
+        k = self.k
+        ob, c, mem, sc = self._unpack(i, ctx)
+        lock = CONN.get(c, "lock")
+        ef = CONN.get(c, "embed_force")
+        if unlock:  # tabbed: the finger presses the tab (kept on through the extraction)
+            mem = MEM.set(mem, "pressing", k.tab_force, ctx.first & (lock == LOCK_CODES["tabbed"]))
+        pressing = MEM.get(mem, "pressing")
+        sc = jnp.where(ctx.first, sc.at[:6].set(ob.x), sc)
+        x0, el = sc[:6], ctx.elapsed
+        turn = (lock == LOCK_CODES["twist"]) | (lock == LOCK_CODES["screw"])
+        angle = (-1.0 if unlock else 1.0) * CONN.get(c, "twist_angle")
+        f_turn = (k.unlock_press if unlock else k.lock_press) * ef
+        t_fail, t_done, t_cmd = self._turn(ob, x0, el, angle, f_turn, pressing)
+        push = lock == LOCK_CODES["push"]
+        tab = unlock & (lock == LOCK_CODES["tabbed"])
+        f_press = jnp.where(push, k.push_press * ef, 0.0)
+        p_done, p_cmd = self._press(x0, el, f_press, 0.3, pressing)
+        pressed = push | tab
+        fail = turn & t_fail
+        done = jnp.where(turn, t_done, jnp.where(pressed, p_done, True))
+        cmd = jnp.where(turn, t_cmd, p_cmd)
+        name = "Unlock" if unlock else "Lock"
+        mem = _log(mem, name, ob.t, done & ~fail)
+        cmd = jnp.where(fail | done, _hold(ob.x, pressing, k), cmd)
+        cmd = cmd.at[30].set(pressing)
+        return self._out(_status(fail, done), mem, sc, cmd)
+
+    def lock(self, i, ctx):
+        """``insertion_phases.Lock``: twist/screw turn, push press, tabbed/null pass."""
+        return self._lock(i, ctx, unlock=False)
+
+    def unlock(self, i, ctx):
+        """``insertion_phases.Unlock``: turn back, push press, tab press (kept on), null pass."""
+        return self._lock(i, ctx, unlock=True)
+
+    # PullTest -------------------------------------------------------------
+    def pull_test(self, i, ctx):
+        """``insertion_phases.PullTest``: pull ``pull_force`` for ``pull_duration`` s."""
+        k = self.k
+        ob, c, mem, sc = self._unpack(i, ctx)
+        sc = jnp.where(ctx.first, sc.at[:6].set(ob.x), sc)
+        x0 = sc[:6]
+        null = CONN.get(c, "lock") == LOCK_CODES["null"]
+        out = ob.x[2] - x0[2]
+        pulled = ~null & (out > CONN.get(c, "pull_travel"))
+        held = ~null & ~pulled & (ctx.elapsed >= k.pull_duration)
+        mem = MEM.set(mem, "locked", 0.0, pulled)
+        mem = MEM.set(mem, "locked", 1.0, held)
+        fail, done = pulled, null | held
+        mem = _log(mem, "PullTest", ob.t, done)
+        pressing = MEM.get(mem, "pressing")
+        kp = k.kp_pos
+        run = _cmd(x0, _Z6, _v6(0, 0, k.pull_force, 0, 0, 0), _v6(kp, kp, 0, kp, kp, kp),
+                   _v6(0, 0, k.kf_lin, 0, 0, 0), pressing)  # fmt: skip
+        cmd = jnp.where(fail | done, _hold(ob.x, pressing, k), run)
+        return self._out(_status(fail, done), mem, sc, cmd)
+
+    # Extract --------------------------------------------------------------
+    def extract(self, i, ctx):
+        """``insertion_phases.Extract``: out along +z until 3 mm above the mouth."""
+        k = self.k
+        ob, c, mem, sc = self._unpack(i, ctx)
+        sc = jnp.where(ctx.first, sc.at[:6].set(ob.x), sc)
+        x0, el = sc[:6], ctx.elapsed
+        limit = k.extract_force * CONN.get(c, "embed_force")
+        fail = ob.lam[2] > limit
+        done = ~fail & (ob.depth < -0.003)
+        fail = fail | (~done & (el > (CONN.get(c, "embed_depth") + 0.01) / k.extract_speed + 2.0))
+        mem = MEM.set(mem, "pressing", 0.0, done)
+        mem = MEM.set(mem, "locked", 0.0, done)
+        mem = _log(mem, "Extract", ob.t, done)
+        pressing = MEM.get(mem, "pressing")
+        v, kw, kf, kr = k.extract_speed, k.kp_weak, k.kf_lin, k.kf_rot
+        run = _cmd(x0.at[2].add(v * el), _v6(0, 0, v, 0, 0, 0), _Z6,
+                   _v6(kw, kw, k.kp_pos, kw, kw, kw), _v6(kf, kf, 0, kr, kr, kr), pressing)  # fmt: skip
+        cmd = jnp.where(fail | done, _hold(ob.x, pressing, k), run)
+        return self._out(_status(fail, done), mem, sc, cmd)
+
+    def table(self) -> dict:
+        return {"Meet": self.meet, "Recover": self.recover, "Search": self.search,
+                "Embed": self.embed, "Deconflict": self.deconflict, "Lock": self.lock,
+                "PullTest": self.pull_test, "Unlock": self.unlock,
+                "Extract": self.extract}  # fmt: skip
+
+
+def jax_registry() -> bt.Registry:
+    """``bt.Registry`` of the JAX phase leaves: the host names (``insertion_phases.PHASES``),
+    each with ports obs/conn (inputs), mem/scratch (in-out) and cmd (output), all defaulting to
+    the blackboard key of the same name; Search also takes the host's ``strategy`` port."""
+    reg = bt.Registry()
+    ports = (bt.Input("obs", bt.Array(13), "{obs}"), bt.Input("conn", bt.Array(CONN.size), "{conn}"),
+             bt.InOut("mem", bt.Array(MEM.size), "{mem}"),
+             bt.InOut("scratch", bt.Array(SCRATCH), "{scratch}"),
+             bt.Output("cmd", bt.Array(31), "{cmd}"))  # fmt: skip
+    strategy = bt.Input("strategy", bt.Str, "spiral", "host strategy; the JAX Search is the spiral")
+    for name in PHASE_NAMES:
+        reg.action(name, *ports, *((strategy,) if name == "Search" else ()))
+    return reg
+
+
+class PlantObs(NamedTuple):
+    """What the policy reads from a bench (C ``MjData`` or ``mjx.Data``), hole frame.
+
+    t: () s; tip_pos: (3,) m and tip_mat: (3, 3) of the plug tip site; ft: (6,) raw F/T sensor
+    reading (force N, torque N m, site frame); axis: (6, 3) world axes of the hand joints
+    hx..hrz; anchor: (6, 3) their anchors, m (for the TCP Jacobian, as ``mj_jacSite``).
+    """
+
+    t: jax.Array
+    tip_pos: jax.Array
+    tip_mat: jax.Array
+    ft: jax.Array
+    axis: jax.Array
+    anchor: jax.Array
+
+
+class PolicyState(NamedTuple):
+    """The scan carry of one trial: bt (``bt.BTState``), bb (blackboard dict), q_ref (6,)
+    servo reference, lam (6,) filtered wrench, bias (6,) F/T tare, k () physics step count,
+    status () int32 root status of the last tick (RUNNING until the trees end)."""
+
+    bt: bt.BTState
+    bb: dict
+    q_ref: jax.Array
+    lam: jax.Array
+    bias: jax.Array
+    k: jax.Array
+    status: jax.Array
+
+
+class InsertionPolicy:
+    """The compiled trial tree ``Sequence(Timeout(Insert, T), Timeout(Unplug, T))`` and the
+    compliance controller, as pure JAX.
+
+    Args:
+      phase: ``PhaseParams`` (the same for every trial of a batch).
+      search: ``SearchConfig`` (pitch, speed, dt of the spiral; any strategy runs the spiral).
+      r_max: m, largest search radius of the trials (length of the constant spiral).
+      timeout: s per skill (Insert, then Unplug), as ``run_tree``'s.
+      dt: s physics step; control_steps: physics steps per tick (host ``run_tree``: 5).
+      tau_filter: s F/T filter; v_max: (m/s, rad/s) twist limits (``InsertionPlant``).
+    """
+
+    def __init__(self, phase: PhaseParams | None = None, search: SearchConfig | None = None,
+                 r_max: float = 0.03, timeout: float = 120.0, dt: float = 0.002,
+                 control_steps: int = 5, tau_filter: float = 0.005,
+                 v_max=(0.05, 2.0)):  # fmt: skip
+        self.k = PhaseParams() if phase is None else phase
+        self.search = SearchConfig() if search is None else search
+        self.path = spiral_path(self.search, r_max)
+        self.dt, self.control_steps, self.timeout = dt, control_steps, timeout
+        self.alpha = dt / (tau_filter + dt)
+        self.v_max = np.r_[np.full(3, v_max[0]), np.full(3, v_max[1])].astype(np.float32)
+        self.leaves = _Leaves(self.k, self.search, self.path, dt * control_steps)
+        insert = insert_tree("spiral", self.k.embed_attempts, self.k.search_attempts)
+        trial = bt.Sequence(bt.Timeout(insert, timeout), bt.Timeout(unplug_tree(), timeout),
+                            name="Trial")  # fmt: skip
+        self.tree = bt.build(trial, jax_registry())
+        self.compiled = bt.compile(self.tree, self.leaves.table())
+        self.table = jax.tree.map(jnp.asarray, self.compiled.tables[0])  # constant, not carried
+        self.jit_policy = jax.jit(self.policy)
+
+    def spiral_length(self, r: float) -> int:
+        n = spiral_length(self.search, r)
+        if n > len(self.path):
+            raise ValueError(f"search radius {r} m needs {n} spiral points; the policy holds "
+                             f"{len(self.path)} (raise r_max)")  # fmt: skip
+        return n
+
+    def init(self, conn, obs: PlantObs, q0) -> PolicyState:
+        """State of a fresh trial: ``conn`` (CONN.size,) per-trial numbers, ``obs`` the bench
+        at rest (its F/T reading becomes the tare, as ``InsertionPlant``), q0 (6,) hand joints."""
+        bb = self.compiled.init_blackboard({
+            "obs": np.zeros(13, np.float32), "conn": np.asarray(conn, np.float32),
+            "mem": mem_init(), "scratch": np.zeros(SCRATCH, np.float32),
+            "cmd": np.zeros(31, np.float32)})  # fmt: skip
+        return PolicyState(self.compiled.init(bb)._replace(table=None), bb, jnp.asarray(q0, _F32),
+                           jnp.zeros(6, _F32), jnp.asarray(obs.ft, _F32),
+                           jnp.zeros((), jnp.int32), jnp.asarray(RUNNING, jnp.int32))  # fmt: skip
+
+    def observe(self, obs: PlantObs, st: PolicyState):
+        """(x (6,), lam (6,), depth, state): the TCP pose, the tared F/T reading rotated into the
+        hole frame and low-pass filtered (``InsertionPlant``: updated after every physics step,
+        so not on the first call), the depth past the estimated mouth."""
+        R = jnp.asarray(obs.tip_mat, _F32).reshape(3, 3)
+        raw = jnp.asarray(obs.ft, _F32) - st.bias
+        w = jnp.concatenate([R @ raw[:3], R @ raw[3:]])
+        lam = jnp.where(st.k > 0, st.lam + self.alpha * (w - st.lam), st.lam)
+        pos = jnp.asarray(obs.tip_pos, _F32)
+        x = jnp.concatenate([pos, rotvec(R)])
+        depth = CONN.get(st.bb["conn"], "mouth") - pos[2]
+        return x, lam, depth, st._replace(lam=lam)
+
+    def _tick(self, t, x, lam, depth, st: PolicyState) -> PolicyState:
+        bb = dict(st.bb)
+        bb["obs"] = jnp.concatenate([x, lam, depth[None]])
+        status, bts, bb = self.compiled.tick(st.bt._replace(table=self.table), bb,
+                                             jnp.asarray(t, _F32))  # fmt: skip
+        return st._replace(bt=bts._replace(table=None), bb=bb, status=status)
+
+    def _servo(self, obs: PlantObs, x, lam, st: PolicyState):
+        c = st.bb["cmd"]
+        x_d, v_ff, lam_d, kp_x, kp_f, press = c[:6], c[6:12], c[12:18], c[18:24], c[24:30], c[30]
+        pi = kp_x * (x_d - x) + kp_f * (lam_d - lam) + v_ff  # (5.6), (5.8), (5.9)
+        pi = jnp.clip(pi, -self.v_max, self.v_max)
+        ax, an = jnp.asarray(obs.axis, _F32), jnp.asarray(obs.anchor, _F32)
+        p = jnp.asarray(obs.tip_pos, _F32)
+        lin = jnp.concatenate([ax[:3], jnp.cross(ax[3:], p[None] - an[3:])])  # (6 joints, 3)
+        rot = jnp.concatenate([jnp.zeros((3, 3), _F32), ax[3:]])
+        J = jnp.concatenate([lin.T, rot.T])  # (6 twist, 6 joints), as mj_jacSite
+        qd = jnp.linalg.solve(J + 1e-9 * jnp.eye(6), pi)  # speedj
+        q_ref = st.q_ref + qd * self.dt
+        return q_ref, press, st._replace(q_ref=q_ref, k=st.k + 1)
+
+    def step(self, obs: PlantObs, st: PolicyState, tick: bool | None = None):
+        """One physics step of the policy: ``(ctrl (6,) servo reference, press N, state)``.
+
+        The tree ticks at ``obs.t`` on every ``control_steps``-th call while it runs (host
+        ``run_tree``), then the compliance controller (``InsertionPlant.step``) turns the
+        command into the servo reference. ``tick``: None decides with ``lax.cond`` (the host
+        path); True/False is the caller's static schedule (the MJX scan), the tick then
+        applies only while the trees run.
+        """
+        x, lam, depth, st = self.observe(obs, st)
+        run = st.status == RUNNING
+        if tick is None:
+            due = (st.k % self.control_steps == 0) & run
+            st = jax.lax.cond(due, lambda s: self._tick(obs.t, x, lam, depth, s), lambda s: s, st)
+        elif tick:
+            new = self._tick(obs.t, x, lam, depth, st)
+            st = jax.tree.map(lambda a, b: jnp.where(run, a, b), new, st)
+        return self._servo(obs, x, lam, st)
+
+    def policy(self, obs: PlantObs, st: PolicyState):
+        """``step(obs, st)`` with the tick schedule decided inside: pure; jit and vmap it."""
+        return self.step(obs, st)
+
+    def outcome(self, st: PolicyState) -> dict:
+        """Per-trial outcome from the memory (``insertion_trial.run_trial``'s ``ok``/``time``):
+        {phase: (ok, cumulative s)} for TRIAL_PHASES, plus inserted/removed/jams/misses."""
+        mem = np.asarray(st.bb["mem"])
+        t = dict(zip(PHASE_NAMES, MEM.get(mem, "ok_t"), strict=True))
+        sv, sp = MEM.get(mem, "search_valid"), MEM.get(mem, "search_pending")
+        t_search = sp if np.isfinite(sp) else sv
+        inserted = bool(np.isfinite(t["PullTest"]))
+        t_rem = t["PullTest"] if inserted else np.nan
+        lock_t = np.nanmax([t["Lock"], t["PullTest"]]) if inserted else np.nan
+        times = {"Meet": t["Meet"], "Search": t_search, "Embed": t["Embed"], "Lock": lock_t,
+                 "Unlock": t["Unlock"] - t_rem, "Unplug": t["Extract"] - t_rem}  # fmt: skip
+        ok = {name: bool(np.isfinite(v)) for name, v in times.items()}
+        return {"ok": ok, "time": {n: float(v) for n, v in times.items()},
+                "inserted": inserted, "removed": ok["Unplug"],
+                "jams": int(MEM.get(mem, "jams")), "misses": int(MEM.get(mem, "n_miss"))}  # fmt: skip
