@@ -152,6 +152,7 @@ class WalkLog(NamedTuple):
     outputs: jax.Array  # (9,) virtual-constraint outputs (eq. 3.8)
     outputs_des: jax.Array  # (9,) their desired values
     foot_pos: jax.Array  # (2, 3) foot points, m
+    v_int: jax.Array  # (2,) speed-integral correction of the command, m/s (controller)
 
 
 def walk_record(env: WalkingEnv) -> Callable[[State], WalkLog]:
@@ -182,6 +183,7 @@ def walk_record(env: WalkingEnv) -> Callable[[State], WalkLog]:
             outputs=ws.outputs,
             outputs_des=ws.outputs_des,
             foot_pos=kin.foot_pos,
+            v_int=ws.v_int,
         )
 
     return record

@@ -70,6 +70,7 @@ class WalkingConfig:
     swing_clearance: float = 0.09  # swing apex height, m
     touchdown_depth: float = 0.02  # swing curve ends this far below the ground, m
     touchdown_phase: float = 0.55  # earliest phase at which contact ends the step
+    swing_phase_scale: float = 1.0  # swing curves run at this times the step phase (<= 1)
     max_phase: float = 1.25  # the step ends here even without contact
     contact_height: float = 0.004  # lowest capsule point below this is contact, m
     heuristic_gain: float = 0.15  # velocity feedback of the heuristic footstep, s
@@ -274,11 +275,13 @@ def make_walking_controller(
         psi_p = jnp.arctan2(rot[1, 0], rot[0, 0])
         qadr = jnp.asarray(idx.motor_qpos)
         s = state.t_step / state.duration
+        # The swing curves run at swing_phase_scale times the step phase, so that they cross
+        # the ground (at curve phase ~0.88) when the step is planned to end (s = 1).
         ref = swing_reference(
             state.swing_start,
             target,
-            s,
-            state.duration,
+            s * cfg.swing_phase_scale,
+            state.duration / cfg.swing_phase_scale,
             cfg.swing_clearance,
             cfg.touchdown_depth,
         )
