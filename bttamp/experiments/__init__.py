@@ -10,6 +10,7 @@ EXPERIMENTS: dict[str, str] = {
     "riekf_walk": "bttamp.experiments.riekf_walk",
     "gait_library": "bttamp.experiments.gait_library",
     "insertion_table": "bttamp.experiments.insertion_table",
+    "insertion_mjx": "bttamp.experiments.insertion_mjx",
     "walk_steady": "bttamp.experiments.walk_steady",
     "walk_step": "bttamp.experiments.walk_step",
     "walk_sweep": "bttamp.experiments.walk_sweep",

@@ -1,0 +1,229 @@
+"""Table 5.4 with the JAX insertion policy: batched MJX against the C-MuJoCo host (thesis §5.6.3).
+
+One definition, two plants (``insertion_jax``, ``insertion_jax_plant``): the insertion state
+machine compiled with ``bt.compile`` plus the compliance controller as one pure JAX policy
+drives (a) the C-MuJoCo bench on the host, one trial at a time (``run_host``), and (b) the MJX
+bench, ``vmap`` over the trials of a connector variant inside ``lax.scan`` (``MjxBatch``). The
+trials are ``insertion_table``'s (same sampler and seed: position error uniform up to
+``position_error`` x the diagonal, roll/pitch/yaw uniform in +-``angle_error_deg``, variants
+cycled). Reported per category and phase: success (Wilson 95 %) and mean cumulative time of the
+JAX policy on each plant, optionally the host phases (``insertion_trial.run_trial``, strategy
+``host_strategy``) on the same trials, the thesis; and the per-trial outcome agreement between
+the two plants (same removal outcome and same final phase), with the time the sweep took.
+
+The JAX Search is the spiral of eq. 5.12-5.14 (the host's edge search is not transcribed), so
+compare it with the host phases under ``host_strategy: spiral`` and ``edge``.
+
+CPU here: ``mjx: false`` (the MJX bench compiles in ~325 s and steps at ~28 ms per env here),
+or ``mjx_trials: 2`` with one variant. GPU: the full 5 x 50 (see ``configs/insertion_mjx.yaml``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from typing import Literal
+
+import numpy as np
+
+from bttamp.config import ExperimentConfig
+from bttamp.experiments.insertion_table import THESIS, _error, wilson
+from bttamp.results import RunDir
+
+PHASES6 = ("Meet", "Search", "Embed", "Lock", "Unlock", "Unplug")
+
+
+class Config(ExperimentConfig):
+    experiment: Literal["insertion_mjx"] = "insertion_mjx"
+    categories: list[str] = ["dsub", "iec", "bnc", "rj45", "hdmi"]
+    trials: int = 5  # per category (thesis: 50)
+    variants: list[int] = [0, 2, 4, 6, 8]  # connector variant indices (0..9), cycled
+    position_error: float = 0.5  # fraction of the connector diagonal (thesis: 50 %)
+    angle_error_deg: float = 1.0  # deg, per axis
+    search_pitch: float = 0.6e-3  # m per spiral turn
+    search_speed: float = 0.03  # m/s
+    timeout: float = 120.0  # s per skill (simulated): Insert, then Unplug
+    phase_params: dict[str, int | float] = {}  # PhaseParams overrides by name
+    host: bool = True  # the JAX policy on the C-MuJoCo bench
+    host_phases: bool = False  # also the host phases (insertion_trial) on the same trials
+    host_strategy: Literal["spiral", "edge"] = "spiral"  # their search strategy
+    mjx: bool = False  # the JAX policy on the MJX bench, batched per variant
+    mjx_trials: int | None = None  # per category, the first ones (None: all)
+    mjx_chunk: int = 100  # control periods per scan chunk
+    t_max: float = 60.0  # s simulated: longest trial of a rollout (host and MJX)
+
+
+def _resumable(out, plant, trials, fn) -> None:
+    """Runs ``fn(trial)`` for every trial not yet in ``<run>/<plant>_trials.jsonl`` (one JSON
+    line per finished trial, so a stopped run resumes where it stopped) and stores the outcome
+    under ``trial[plant]``."""
+    path = out.path / f"{plant}_trials.jsonl"
+    done = {}
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            r = json.loads(line)
+            done[(r["category"], r["index"])] = r["outcome"]
+    with path.open("a") as f:
+        for t in trials:
+            key = (t["category"], t["index"])
+            if key not in done:
+                o = fn(t)
+                o = {"ok": {k: bool(v) for k, v in o["ok"].items()},
+                     "time": {k: float(v) for k, v in o["time"].items()},
+                     "removed": bool(o["removed"])}  # fmt: skip
+                f.write(json.dumps({"category": key[0], "index": key[1], "outcome": o}) + "\n")
+                f.flush()
+                done[key] = o
+                print(f"{plant} {key[0]} {key[1]}: {_final(o['ok'])}", flush=True)
+            t[plant] = done[key]
+
+
+def _final(ok: dict) -> str:
+    """The first phase that did not complete ('done' if all did)."""
+    return next((p for p in PHASES6 if not ok[p]), "done")
+
+
+def _stats(rows, cat, plant, phase):
+    ok = np.array([r[plant]["ok"][phase] for r in rows if r["category"] == cat and plant in r])
+    ts = np.array([r[plant]["time"][phase] for r in rows
+                   if r["category"] == cat and plant in r and r[plant]["ok"][phase]])  # fmt: skip
+    if len(ok) == 0:
+        return 0, float("nan"), (float("nan"), float("nan")), float("nan")
+    return (
+        len(ok),
+        float(ok.mean()),
+        wilson(int(ok.sum()), len(ok)),
+        (float(ts.mean()) if len(ts) else float("nan")),
+    )
+
+
+def run(cfg: Config, out: RunDir) -> dict:
+    import jax
+
+    from bttamp.manipulation.skills.insertion_contact import diagonal, phase_params
+    from bttamp.manipulation.skills.insertion_jax import InsertionPolicy
+    from bttamp.manipulation.skills.insertion_jax_plant import MjxBatch, run_host
+    from bttamp.manipulation.skills.insertion_phases import SearchConfig
+    from bttamp.manipulation.skills.insertion_trial import run_trial
+    from bttamp.sim.arm_connectors import connector_variants
+
+    rng = np.random.default_rng(cfg.seed)
+    search = SearchConfig("spiral", pitch=cfg.search_pitch, speed=cfg.search_speed)
+    k = phase_params(cfg.phase_params or None)
+    trials = []
+    for cat in cfg.categories:  # insertion_table's sampler, in its order
+        for i in range(cfg.trials):
+            g = connector_variants(cat)[cfg.variants[i % len(cfg.variants)]]
+            err = _error(rng, diagonal(g), cfg.position_error, math.radians(cfg.angle_error_deg))
+            trials.append({"category": cat, "index": i, "g": g, "err": err})
+    r_max = max(0.6 * diagonal(t["g"]) for t in trials) + 1e-3
+    policy = InsertionPolicy(k, search, r_max=r_max, timeout=cfg.timeout)
+    metrics = {"device": str(jax.devices()[0]), "trials": len(trials)}
+    phase = cfg.phase_params or None
+
+    if cfg.host:
+        c0, w0 = time.process_time(), time.perf_counter()
+
+        def host(t):
+            return run_host(policy, t["g"], t["err"], phase, t_max=cfg.t_max)[0]
+
+        _resumable(out, "host", trials, host)
+        metrics["host_cpu_s"] = time.process_time() - c0  # this session's (a resume: the rest)
+        metrics["host_wall_s"] = time.perf_counter() - w0
+    if cfg.host_phases:
+        hs = SearchConfig(cfg.host_strategy, pitch=cfg.search_pitch, speed=cfg.search_speed)
+        c0 = time.process_time()
+
+        def phases(t):
+            r = run_trial(t["g"], t["err"], hs, timeout=cfg.timeout, phase=phase)
+            return {"ok": r.ok, "time": r.time, "removed": r.removed}
+
+        _resumable(out, "phases", trials, phases)
+        metrics["host_phases_cpu_s"] = time.process_time() - c0
+    if cfg.mjx:
+        w0, compile_s = time.perf_counter(), 0.0
+        for cat in cfg.categories:
+            sel = [t for t in trials if t["category"] == cat]
+            sel = sel if cfg.mjx_trials is None else sel[: cfg.mjx_trials]
+            for v in sorted({t["g"].name for t in sel}):
+                group = [t for t in sel if t["g"].name == v]
+                batch = MjxBatch(policy, group[0]["g"], [t["err"] for t in group], phase,
+                                 chunk=cfg.mjx_chunk)  # fmt: skip
+                c1 = time.perf_counter()
+                batch._run.lower(batch.d0, batch.st0, float(cfg.t_max)).compile()
+                compile_s += time.perf_counter() - c1
+                outs, _, wall = batch.run(cfg.t_max)
+                for t, o in zip(group, outs, strict=True):
+                    t["mjx"] = o
+                print(f"mjx {cat} {v}: {len(group)} trials, {wall:.1f} s", flush=True)
+        metrics["mjx_wall_s"] = time.perf_counter() - w0
+        metrics["mjx_compile_s"] = compile_s
+
+    rows = {k: [] for k in ("category", "variant", "dx_mm", "dy_mm", "dyaw_deg")}
+    plants = [p for p, on in (("host", cfg.host), ("mjx", cfg.mjx), ("phases", cfg.host_phases))
+              if on]  # fmt: skip
+    for p in plants:
+        for ph in PHASES6:
+            rows[f"{p}_{ph}_ok"], rows[f"{p}_{ph}_s"] = [], []
+        rows[f"{p}_final"] = []
+    for t in trials:
+        for key, v in zip(("category", "variant", "dx_mm", "dy_mm", "dyaw_deg"),
+                          (t["category"], t["g"].name, t["err"][0] * 1e3, t["err"][1] * 1e3,
+                           math.degrees(t["err"][5])), strict=True):  # fmt: skip
+            rows[key].append(v)
+        for p in plants:
+            r = t.get(p)
+            for ph in PHASES6:
+                rows[f"{p}_{ph}_ok"].append(bool(r["ok"][ph]) if r else None)
+                rows[f"{p}_{ph}_s"].append(float(r["time"][ph]) if r else float("nan"))
+            rows[f"{p}_final"].append(_final(r["ok"]) if r else "")
+    out.save_table("trials", rows)
+
+    cols = ["category", "phase", "thesis"]
+    for p in plants:
+        cols += [f"{p}_n", f"{p}_success", f"{p}_ci95_lo", f"{p}_ci95_hi", f"{p}_time_s"]
+    table = {c: [] for c in cols}
+    for cat in cfg.categories:
+        lock = connector_variants(cat)[0].lock != "none"
+        for ph in PHASES6:
+            if ph in ("Lock", "Unlock") and not lock:
+                continue
+            th = THESIS.get(cat, {}).get(ph)
+            table["category"].append(cat)
+            table["phase"].append(ph)
+            table["thesis"].append("" if th is None else f"{th[0]} s {th[1]}%")
+            for p in plants:
+                n, s, (lo, hi), ts = _stats(trials, cat, p, ph)
+                for c, v in zip(("n", "success", "ci95_lo", "ci95_hi", "time_s"),
+                                (n, s, lo, hi, ts), strict=True):  # fmt: skip
+                    table[f"{p}_{c}"].append(v)
+                metrics[f"{cat}/{p}/{ph}/success"] = s
+                metrics[f"{cat}/{p}/{ph}/time_s"] = ts
+    out.save_table("table_5_4", table)
+    # agreement of the two plants on the same trials (and of the JAX policy with the host phases)
+    for a, b in (("host", "mjx"), ("host", "phases")):
+        if a not in plants or b not in plants:
+            continue
+        for cat in [*cfg.categories, "all"]:
+            both = [t for t in trials if a in t and b in t and cat in (t["category"], "all")]
+            if not both:
+                continue
+            same = [t[a]["removed"] == t[b]["removed"] and _final(t[a]["ok"]) == _final(t[b]["ok"])
+                    for t in both]  # fmt: skip
+            metrics[f"agreement/{a}_{b}/{cat}"] = float(np.mean(same))
+            metrics[f"agreement/{a}_{b}/{cat}/n"] = len(both)
+    print(json.dumps({k: v for k, v in metrics.items() if "agreement" in k or "_s" in k}, indent=1))
+    print(_format(table, plants))
+    return metrics
+
+
+def _format(t, plants) -> str:
+    head = f"{'category':8s} {'phase':7s}" + "".join(f" {p + ' %':>9s} {'s':>6s}" for p in plants)
+    lines = [head + "  thesis"]
+    for i in range(len(t["category"])):
+        s = f"{t['category'][i]:8s} {t['phase'][i]:7s}"
+        for p in plants:
+            s += f" {100 * t[f'{p}_success'][i]:9.0f} {t[f'{p}_time_s'][i]:6.2f}"
+        lines.append(s + "  " + t["thesis"][i])
+    return "\n".join(lines)

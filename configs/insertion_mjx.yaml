@@ -1,0 +1,21 @@
+# Table 5.4 with the JAX insertion policy (bt.compile tick + compliance controller): the same
+# jitted policy on the C-MuJoCo bench (host) and on the MJX bench (batched per variant), the
+# per-trial outcome agreement, beside the host phases and the thesis. insertion_table's trials.
+experiment: insertion_mjx
+run: default
+categories: [dsub, iec, bnc, rj45, hdmi]
+trials: 50              # per category (thesis: 50)
+variants: [0, 2, 4, 6, 8]
+position_error: 0.5     # x connector diagonal (thesis: 50 %)
+angle_error_deg: 1.0    # per axis, uniform +-
+search_pitch: 0.0006    # m per turn (the JAX Search is the spiral, eq. 5.12-5.14)
+search_speed: 0.03      # m/s
+timeout: 120.0          # s simulated per skill (Insert, then Unplug)
+phase_params: {}        # PhaseParams overrides by name
+host: true              # JAX policy on C MuJoCo (CPU: ~2 CPU s per trial here)
+host_phases: true       # the host phases (insertion_trial) on the same trials
+host_strategy: spiral   # their search: spiral (as the JAX policy) or edge (insertion_table)
+mjx: false              # JAX policy on MJX, batched; GPU: mjx=true (CPU: compile ~325 s)
+mjx_trials: null        # per category (null: all)
+mjx_chunk: 100          # control periods (5 physics steps each) per scan chunk
+t_max: 60.0             # s simulated, longest trial
