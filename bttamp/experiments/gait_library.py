@@ -10,12 +10,23 @@ here 729 + 6, see ``wide_step_cells``). They are chained by ``order_candidates``
 ``candidates.csv`` (one row per candidate, with its MuJoCo re-check) and resumable chunks under
 ``sweep/`` (rerun the same command to resume).
 
-Re-check (``verify``): ``verify_solution`` with ``dense`` points per interval; a feasible
-solve passes when dynamics (N m), stance/landing drift (m), rod drift (m^2), keyframe errors
-(m, m/s) and collocation defects are all <= ``check_tol`` and the self-collision margin on the
-dense between-knot re-check is >= -``check_tol`` m (l >= l_min). ``dynamics_between`` (the
-MuJoCo dynamics residual inside the intervals, N m) is reported, not tested: it measures the
-mesh's discretisation error.
+Re-check (``verify``): ``recheck_library`` (``verify_solution`` with ``dense`` points per
+interval); a feasible solve passes when dynamics (N m), stance/landing drift (m), rod drift
+(m^2), keyframe errors (m, m/s) and collocation defects are all <= ``check_tol`` and the
+self-collision margin on the dense between-knot re-check is >= -``check_tol`` m (l >= l_min).
+``dynamics_between`` (the MuJoCo dynamics residual inside the intervals, N m) is reported, not
+tested: it measures the mesh's discretisation error. The exported table follows the re-check:
+a candidate is in ``to_feasibility.npz["feasible"]`` only if the solver found it feasible *and*
+it passed (``table_feasible_entries``); ``to_feasibility.npz["solver_feasible"]`` and
+``table_feasible_entries_solver`` keep the solver's verdict alone. Without ``verify`` the table
+is the solver's verdict (``table_source``).
+
+Time: ``cpu_time_per_candidate_s`` is the mean of the per-candidate worker CPU times recorded
+in the chunk files (initial guess and every IPOPT attempt; a resumed run's chunks from earlier
+invocations included; NaN-free mean over the chunks that recorded it), ``cpu_time_s`` /
+``wall_time_s`` are this invocation's (the pool's CPU included) and
+``wall_time_per_candidate_s`` divides this invocation's wall time by the candidates it solved
+(``solved_this_run``), not by all of them.
 """
 
 from __future__ import annotations
@@ -91,9 +102,9 @@ def run(cfg: Config, out: RunDir) -> dict:
         CandidateSpec,
         OWSProblem,
         feasibility_table,
+        recheck_library,
         save_library,
         solve_library,
-        verify_solution,
     )
 
     spec = CandidateSpec(step_widths=(cfg.crossed_width, 0.25, 0.35))
@@ -101,30 +112,28 @@ def run(cfg: Config, out: RunDir) -> dict:
     ows = ows_config(cfg)
     t0, c0 = time.perf_counter(), _cpu()
     load0 = os.getloadavg()
+    done_before = _finished_chunks(out.sweep_dir)
     lib = solve_library(cands, ows, out.sweep_dir, workers=cfg.workers,
                         chunk_size=cfg.chunk_size, progress=cfg.progress,
                         cold_retry=cfg.cold_retry, warm_start=cfg.warm_start)  # fmt: skip
     wall, cpu = time.perf_counter() - t0, _cpu() - c0
     load1 = os.getloadavg()
     save_library(lib, out.path / "gait_library.npz")
-    table = feasibility_table(lib, spec.cells, mirror=cfg.mirror)
-    np.savez_compressed(out.path / "to_feasibility.npz", **table)
     n = len(cands)
+    n_solved = n - sum(max(0, min(cfg.chunk_size, n - k * cfg.chunk_size)) for k in done_before)
     extra = ("collision_margin", "torque_excess", "dynamics_between")  # the last: not a constraint
     checks = {k: np.full(n, np.nan) for k in (*CHECKS, *extra)}
     passed = np.zeros(n, bool)
     t_check = time.perf_counter()
     if cfg.verify and lib.feasible.any():
-        prob = OWSProblem(ows)
-        for i in np.flatnonzero(lib.feasible):
-            sol = prob.solution_from_vector(cands[i].transition.stance, lib.x[i])
-            ck = verify_solution(prob, cands[i].transition, sol, dense=cfg.dense)
-            for k in checks:
-                checks[k][i] = ck[k]
-            passed[i] = (all(ck[k] <= cfg.check_tol for k in CHECKS)
-                         and ck["collision_margin"] >= -cfg.check_tol
-                         and ck["torque_excess"] <= cfg.check_tol)  # fmt: skip
+        passed, checks = recheck_library(lib, cands, OWSProblem(ows), cfg.dense, cfg.check_tol)
     t_check = time.perf_counter() - t_check
+    solver_table = feasibility_table(lib, spec.cells, mirror=cfg.mirror)
+    table = (feasibility_table(lib, spec.cells, mirror=cfg.mirror, passed=passed)
+             if cfg.verify else solver_table)  # fmt: skip
+    np.savez_compressed(out.path / "to_feasibility.npz", feasible=table["feasible"],
+                        candidates=table["candidates"],
+                        solver_feasible=solver_table["feasible"])  # fmt: skip
     out.save_table("candidates", {
         "family": lib.family, "cs": lib.index[:, 0], "cl": lib.index[:, 1],
         "f": lib.index[:, 2], "ns": lib.index[:, 3], "nl": lib.index[:, 4],
@@ -168,10 +177,27 @@ def run(cfg: Config, out: RunDir) -> dict:
         "cpu_time_s": cpu,
         "load_average_start": list(load0),
         "load_average_end": list(load1),
-        "wall_time_per_candidate_s": wall / max(n, 1),
+        "solved_this_run": n_solved,
+        "wall_time_per_candidate_s": wall / n_solved if n_solved else None,
+        "cpu_time_per_candidate_s": _nanmean(lib.cpu_time),
+        "cpu_time_recorded": int(np.isfinite(lib.cpu_time).sum()),
         "thesis_time_per_candidate_s": THESIS["minutes"] * 60 / 738,
         "table_feasible_entries": int(table["feasible"].sum()),
+        "table_feasible_entries_solver": int(solver_table["feasible"].sum()),
+        "table_source": "re-check" if cfg.verify else "solver",
     }
+
+
+def _finished_chunks(folder) -> list[int]:
+    """Indices of the chunk files already in a sweep folder (a resumed run loads them)."""
+    import pathlib
+
+    return [int(p.name[6:11]) for p in pathlib.Path(folder).glob("chunk_*.npz")]
+
+
+def _nanmean(a) -> float | None:
+    a = np.asarray(a, float)
+    return float(np.nanmean(a)) if np.isfinite(a).any() else None
 
 
 def _cpu() -> float:

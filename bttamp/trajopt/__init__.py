@@ -43,11 +43,13 @@ from bttamp.trajopt._dynamics import rnea as rnea
 from bttamp.trajopt._interpolate import interpolate_primitives as interpolate_primitives
 from bttamp.trajopt._interpolate import primitive_state as primitive_state
 from bttamp.trajopt._library import LIBRARY_VERSION as LIBRARY_VERSION
+from bttamp.trajopt._library import RECHECKS as RECHECKS
 from bttamp.trajopt._library import GaitLibrary as GaitLibrary
 from bttamp.trajopt._library import LibraryError as LibraryError
 from bttamp.trajopt._library import feasibility_table as feasibility_table
 from bttamp.trajopt._library import load_library as load_library
 from bttamp.trajopt._library import order_candidates as order_candidates
+from bttamp.trajopt._library import recheck_library as recheck_library
 from bttamp.trajopt._library import save_library as save_library
 from bttamp.trajopt._library import solve_chunk as solve_chunk
 from bttamp.trajopt._library import solve_library as solve_library
@@ -83,6 +85,8 @@ __all__ = [
     "solve_chunk",
     "solve_library",
     "order_candidates",
+    "recheck_library",
+    "RECHECKS",
     "interpolate_primitives",
     "primitive_state",
     "OWSConfig",

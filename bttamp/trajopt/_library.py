@@ -13,9 +13,16 @@ candidates and OWS settings: a changed library never resumes from stale chunks.
 File (``LIBRARY_VERSION``): per candidate ``index`` (n, 7) = (cs, cl, f, ns, nl, l, w),
 ``family``, ``params`` (n, 10) boundary conditions (start CoM xy, start vel xy, end CoM xy, end
 vel xy, step xy; m, m/s), ``stance``, ``feasible``, ``reason``, ``status``, ``solve_time`` (s,
-IPOPT wall time of every attempt, NLP build excluded), ``iterations`` (of the kept attempt), ``warm`` (warm-started and kept), ``cost``,
-``durations`` (n, 2) s, the trajectories ``q``, ``v``, ``u``, ``lam`` (n, 2 domains, dim, stage
-points; NaN where infeasible) and (version 2) the raw NLP vectors ``x`` of feasible solves.
+IPOPT wall time of every attempt, NLP build excluded), ``iterations`` (of the kept attempt),
+``warm`` (warm-started and kept), ``cost``, ``durations`` (n, 2) s, the trajectories ``q``,
+``v``, ``u``, ``lam`` (n, 2 domains, dim, stage points; NaN where infeasible), (version 2) the
+raw NLP vectors ``x`` of feasible solves and (version 3) ``cpu_time`` (s, CPU time of the
+worker process for the whole candidate: initial guess and every attempt; NaN for chunks
+written by version 2). Version 2 files still load (``cpu_time`` NaN).
+
+The TO-feasibility table (``feasibility_table``) takes an optional per-candidate verdict
+``passed`` (the independent MuJoCo re-check, ``recheck_library``): with it, an entry is
+feasible only when every candidate mapped to it is solver-feasible *and* passes the re-check.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ import io
 import json
 import multiprocessing as mp
 import pathlib
+import time
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -37,8 +45,10 @@ from bttamp.trajopt._ows import TABLES, OWSConfig, OWSProblem, OWSSolution
 
 __all__ = ["LIBRARY_VERSION", "GaitLibrary", "solve_library", "load_library", "save_library"]
 __all__ += ["feasibility_table", "LibraryError", "solve_chunk", "order_candidates"]
+__all__ += ["recheck_library", "RECHECKS"]
 
-LIBRARY_VERSION = 2  # 2: the raw NLP vectors ``x`` (warm starts, seeds)
+LIBRARY_VERSION = 3  # 2: the raw NLP vectors ``x`` (warm starts, seeds); 3: ``cpu_time``
+_READS = (2, 3)  # file versions load_library reads (2: cpu_time filled with NaN)
 NQ, NU = 18, 10  # rigid Cassie TO model (cassie_to_model)
 
 
@@ -68,6 +78,7 @@ class GaitLibrary(NamedTuple):
     x: np.ndarray  # (n, nx) raw NLP solution vectors of the feasible solves (NaN otherwise)
     n_intervals: int
     table: str
+    cpu_time: np.ndarray | None = None  # (n,) s, worker CPU per candidate (NaN: not recorded)
 
 
 def _params(tr) -> np.ndarray:
@@ -99,7 +110,7 @@ def _empty(config: OWSConfig, n: int) -> dict[str, np.ndarray]:
     return dict(
         feasible=np.zeros(n, bool), reason=np.full(n, "", dtype=object),
         status=np.full(n, "", dtype=object), solve_time=np.zeros(n), iterations=np.zeros(n, int),
-        warm=np.zeros(n, bool), cost=nan(n), durations=nan(n, 2), q=nan(n, 2, NQ, P),
+        warm=np.zeros(n, bool), cost=nan(n), cpu_time=nan(n), durations=nan(n, 2), q=nan(n, 2, NQ, P),
         v=nan(n, 2, NQ, P), u=nan(n, 2, NU, P), lam=nan(n, 2, N_CONTACT, P),
     )  # fmt: skip
 
@@ -129,6 +140,7 @@ def solve_chunk(
     sc = np.ones(10) if scale is None else np.asarray(scale, float)
     for i, c in enumerate(cands):
         spent = 0.0  # s, IPOPT wall time of every attempt (the NLP build is not counted)
+        cpu0 = time.process_time()  # this process, all threads: guess + every attempt
         if c.tse_reason:
             sol, warm = problem._failed("pre-check", c.tse_reason), False
         else:
@@ -152,6 +164,7 @@ def solve_chunk(
             if sol.feasible:
                 known.append((st, pr, sol))
         out["solve_time"][i] = spent
+        out["cpu_time"][i] = time.process_time() - cpu0
         out["feasible"][i], out["reason"][i], out["status"][i] = (
             sol.feasible,
             sol.reason,
@@ -251,8 +264,6 @@ def solve_library(
         the "feasible" termination the cold kinematic guess was the better start, see
         ``OWSConfig``).
     """
-    import time
-
     folder = pathlib.Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     fp = _fingerprint(candidates, config, chunk_size, (cold_retry, warm_start))
@@ -294,6 +305,7 @@ def solve_library(
         if path(k).exists():
             with np.load(path(k)) as z:
                 results[k] = {n: z[n] for n in z.files}
+            results[k].setdefault("cpu_time", np.full(len(chunks[k]), np.nan))  # v2 chunks
             learn(k, results[k])
         else:
             todo.append(k)
@@ -358,6 +370,8 @@ def solve_library(
 def save_library(lib: GaitLibrary, path: str | pathlib.Path) -> None:
     """Writes ``lib`` as a versioned .npz (atomically)."""
     d = lib._asdict()
+    if d["cpu_time"] is None:
+        d["cpu_time"] = np.full(len(lib.feasible), np.nan)
     d["version"] = np.asarray(LIBRARY_VERSION)
     _save_npz(pathlib.Path(path), d)
 
@@ -366,20 +380,26 @@ def load_library(path: str | pathlib.Path) -> GaitLibrary:
     """Reads a library file, checking its version."""
     with np.load(path) as z:
         version = int(z["version"]) if "version" in z.files else -1
-        if version != LIBRARY_VERSION:
+        if version not in _READS:
             raise LibraryError(f"{path}: gait library version {version}, this code reads "
-                               f"version {LIBRARY_VERSION}")  # fmt: skip
+                               f"versions {_READS}")  # fmt: skip
         d = {n: z[n] for n in z.files if n != "version"}
     d["n_intervals"], d["table"] = int(d["n_intervals"]), str(d["table"])
+    d.setdefault("cpu_time", np.full(len(d["feasible"]), np.nan))
     return GaitLibrary(**d)
 
 
-def feasibility_table(lib: GaitLibrary, cells: int, mirror: bool = True) -> dict[str, np.ndarray]:
+def feasibility_table(
+    lib: GaitLibrary, cells: int, mirror: bool = True, passed: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
     """The synthesizer's TO-feasibility table ``feasible[cs, cl, f, ns, nl, l, w]``.
 
     Shape (C, C, 2, C, C, 3, 3) with C = ``cells`` (``KeyframeGameConfig.cells``). An entry is
     True when it has at least one candidate and every candidate mapped to it is feasible
     (several start states of one cell must all be feasible for the cell transition to be).
+    ``passed`` (n,) bool, e.g. ``recheck_library(...)[0]``: a candidate then counts as feasible
+    only if the solver found it feasible *and* it passed the independent re-check (None: the
+    solver's verdict alone).
     ``mirror``: a left-stance result also fills the right-stance entry (the rigid TO model is
     mirror-symmetric up to a sub-millimetre CoM asymmetry of the menagerie inertias, see
     ``bttamp.trajopt._mirror``, and cells are stance-relative), unless that entry has its own
@@ -390,14 +410,65 @@ def feasibility_table(lib: GaitLibrary, cells: int, mirror: bool = True) -> dict
     shape = (cells, cells, 2, cells, cells, 3, 3)
     if lib.index.size and (lib.index.max(axis=0) >= np.array(shape)).any():
         raise LibraryError(f"feasibility_table: library indices exceed the table shape {shape}")
+    ok = np.asarray(lib.feasible, bool)
+    if passed is not None:
+        passed = np.asarray(passed, bool)
+        if passed.shape != ok.shape:
+            raise LibraryError(f"feasibility_table: passed has shape {passed.shape}, the library "
+                               f"{ok.shape[0]} candidates")  # fmt: skip
+        ok = ok & passed
     count = np.zeros(shape, int)
     bad = np.zeros(shape, int)
     idx = tuple(lib.index.T)
     np.add.at(count, idx, 1)
-    np.add.at(bad, idx, (~lib.feasible).astype(int))
+    np.add.at(bad, idx, (~ok).astype(int))
     if mirror:
         for f in (0, 1):
             own = count[:, :, 1 - f] > 0
             count[:, :, 1 - f] = np.where(own, count[:, :, 1 - f], count[:, :, f])
             bad[:, :, 1 - f] = np.where(own, bad[:, :, 1 - f], bad[:, :, f])
     return {"feasible": (count > 0) & (bad == 0), "candidates": count}
+
+
+# ---------------------------------------------------------------- independent re-check
+RECHECKS = ("dynamics", "stance_drift", "loop_drift", "keyframe_pos", "keyframe_vel", "landing",
+            "defects")  # fmt: skip  # verify_solution keys gated at <= tol
+
+
+def recheck_library(
+    lib: GaitLibrary, cands: Sequence[Candidate], problem, dense: int = 40, tol: float = 1e-3
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The independent C MuJoCo re-check (``verify_solution``) of every solver-feasible entry.
+
+    A candidate passes when each of ``RECHECKS`` is <= ``tol`` (N m, m, m^2, m/s; the issue's
+    "constraints to 1e-3"), the torque excess over the actuator limits is <= ``tol`` N m and
+    the self-collision margin of the dense between-knot re-check (``dense`` points per
+    interval) is >= -``tol`` m (distance >= l_min). ``dynamics_between`` (the MuJoCo dynamics
+    residual inside the intervals, N m) is returned but not gated: it measures the mesh's
+    discretisation error, not a constraint of eq. 3.5.
+
+    Args:
+      lib: the library; ``lib.x`` rows are the raw NLP vectors of its ``problem``'s NLP.
+      cands: its candidates (same order).
+      problem: the OWSProblem (same OWSConfig) that solved it.
+
+    Returns ``(passed (n,) bool, checks {name: (n,) float, NaN where not solver-feasible})``.
+    """
+    from bttamp.trajopt._verify import verify_solution
+
+    n = len(cands)
+    if n != len(lib.feasible):
+        raise LibraryError(f"recheck_library: {n} candidates for a library of "
+                           f"{len(lib.feasible)}")  # fmt: skip
+    keys = (*RECHECKS, "collision_margin", "torque_excess", "dynamics_between")
+    checks = {k: np.full(n, np.nan) for k in keys}
+    passed = np.zeros(n, bool)
+    for i in np.flatnonzero(lib.feasible):
+        tr = cands[i].transition
+        sol = problem.solution_from_vector(tr.stance, lib.x[i])
+        ck = verify_solution(problem, tr, sol, dense=dense)
+        for k in keys:
+            checks[k][i] = ck[k]
+        passed[i] = (all(ck[k] <= tol for k in RECHECKS) and ck["collision_margin"] >= -tol
+                     and ck["torque_excess"] <= tol)  # fmt: skip
+    return passed, checks
