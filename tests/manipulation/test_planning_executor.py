@@ -175,11 +175,11 @@ def test_over_all_condition_violated_by_the_world(domain):
 
     def knock_off_tool(time, store):  # the nut driver falls off during unfastening
         if store.holds("free", ("module_a",)) is False and any(
-            e[2] == "NutDriver" for e in script.log
+            e[2] == "DriveNuts" for e in script.log
         ):
             store.remove_fact("attached", ("ur10e", "nut_driver"))
 
-    script = Script(ticks={"NutDriver": 4})
+    script = Script(ticks={"DriveNuts": 4})
     ex = pl.Executor(
         domain,
         store,
@@ -193,7 +193,7 @@ def test_over_all_condition_violated_by_the_world(domain):
     (failure,) = result.failures
     assert failure.item.action == "unfasten"
     assert "over-all condition(s) ['(attached ur10e nut_driver)'] became false" in failure.reason
-    assert ("halt", "NutDriver", "module_a") in [e[1:] for e in script.log]
+    assert ("halt", "DriveNuts", "old_site") in [e[1:] for e in script.log]
 
 
 def test_at_start_condition_and_unsolvable_replan(domain):

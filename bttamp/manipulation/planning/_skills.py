@@ -6,8 +6,9 @@ structured data from the database). The models fix the names and ports only; imp
 (host leaves driving MuJoCo) are supplied to the `Executor` by the skills module, and the tests
 supply scripted ones.
 
-Two leaves are added to Table 5.1: `GripperCommand` (open/close the attached gripper) and
-`NutDriver` (drive every fastener of a module in a direction; the thesis' nut driver "affords a
+Leaves added to Table 5.1: `GripperCommand` (open/close the attached gripper), `NutDriver`
+(one nut on a stud, the ports of `manipulation._skills_nut.NutDriver`) and `DriveNuts` (every
+stud of a location, `manipulation._assembly.DriveNuts`; the thesis' nut driver "affords a
 robot to fasten/unfasten nuts", section 5.1).
 """
 
@@ -31,7 +32,8 @@ SKILLS: dict[str, tuple[bt.Port, ...]] = {
     "KeypointGrasp": (bt.Input("object", _S),),
     "KeypointMove": (bt.Input("object", _S), bt.Input("target", _S)),
     "GripperCommand": (bt.Input("gripper", _S), bt.Input("command", _S)),
-    "NutDriver": (bt.Input("module", _S), bt.Input("direction", _S)),
+    "NutDriver": (bt.Input("stud", _S), bt.Input("direction", _S)),
+    "DriveNuts": (bt.Input("location", _S), bt.Input("direction", _S)),
 }
 
 

@@ -42,12 +42,12 @@
     </Sequence>
   </BehaviorTree>
 
-  <!-- Unfasten: (?r ?d ?m ?l), every nut of the module (the module's fasteners in the KB). -->
+  <!-- Unfasten: (?r ?d ?m ?l), every nut at the location (DriveNuts: NutDriver per stud). -->
   <BehaviorTree ID="unfasten">
     <Sequence>
       <VisualServo target="{arg2}"/>
       <RetryUntilSuccessful num_attempts="2">
-        <NutDriver module="{arg2}" direction="ccw"/>
+        <DriveNuts location="{arg3}" direction="ccw"/>
       </RetryUntilSuccessful>
     </Sequence>
   </BehaviorTree>
@@ -57,7 +57,7 @@
     <Sequence>
       <VisualServo target="{arg2}"/>
       <RetryUntilSuccessful num_attempts="2">
-        <NutDriver module="{arg2}" direction="cw"/>
+        <DriveNuts location="{arg3}" direction="cw"/>
       </RetryUntilSuccessful>
     </Sequence>
   </BehaviorTree>
