@@ -138,6 +138,7 @@ class PhaseParams:
     miss_shift: float = 0.5
     embed_rate: float = 2.0
     embed_timeout: float = 6.0
+    embed_rot_depth: float = 1.0e-3
     jam_time: float = 0.1
     stall_time: float = 1.5
     embed_attempts: int = 3
@@ -166,11 +167,17 @@ class PhaseParams:
     edge_inset: float = 5e-4
     edge_probe: float = 0.08
     edge_yaw_gain: float = 3.0
+    edge_rest: float = 5e-3
+    edge_settle: float = 0.1
+    edge_sweep: float = 0.0209
+    edge_sweep_rate: float = 0.1
+    edge_sweep_xy: int = 0
+    edge_yaw_rest: float = 0.02
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name in ("search_compliant_rot", "dip_yaw") and v in (0, 1):
+            if f.name in ("search_compliant_rot", "dip_yaw", "edge_sweep_xy") and v in (0, 1):
                 continue
             if f.name == "edge_lag" and isinstance(v, (int, float)) and 0 <= v < 1:
                 continue

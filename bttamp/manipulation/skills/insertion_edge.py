@@ -163,25 +163,55 @@ class EdgeSearch:
         return self._ph.hold(obs.x, self.mem.pressing, self.k.kp_pos), RUNNING
 
     def _start_probe(self, obs):
-        self._set(obs, "probe", j=0, ctr=obs.x[:2].copy(), ext=np.zeros(4), t_probe=obs.t)
+        self._set(obs, "probe", j=0, ctr=obs.x[:2].copy(), ext=np.zeros(4), t_probe=obs.t,
+                  yaw_ref=float(obs.x[5]), x_prev=obs.x[:2].copy(), t_prev=obs.t,
+                  d_probe=obs.depth, restarts=0, yaw_prev=float(obs.x[5]),
+                  t_yaw=obs.t)  # fmt: skip
         return self._probe_step(obs)
+
+    def _blocked(self, obs, axis) -> bool:
+        """Whether the tip is at rest along ``axis`` (slower than ``edge_rest`` m/s since the
+        last tick): the probe's wall holds it."""
+        dt = max(obs.t - self.t_prev, 1e-9)
+        v = abs(obs.x[axis] - self.x_prev[axis]) / dt
+        self.x_prev, self.t_prev = obs.x[:2].copy(), obs.t
+        return v < self.k.edge_rest
 
     def _probe_step(self, obs):
         """Centring by the lead-in (ENTERED partially: the tip's lead-in in the hole constrains
         x, y to a box of half-width clearance + chamfer): press ``probe_force`` along +y, -y,
-        +x, -x for ``edge_probe`` s each (yaw compliant: the lead-in's edge on the wall turns
-        the plug into line; the x probes and the press hold the yaw the y probes left),
-        centre on the mid-points, then press in. Also after the tip
-        entered without it (the walls then bound x, y to +-clearance): the probes line the
-        plug's yaw up with the walls before Embed."""
+        +x, -x for ``edge_probe`` s each, centre on the mid-points, then press in. Also after
+        the tip entered without it (the walls then bound x, y to +-clearance): the probes line
+        the plug's yaw up with the walls before Embed.
+
+        Yaw: stiff while the tip moves (a tilted top's friction acts at one end of the plug
+        and would turn it), compliant once a y probe's wall stops it (the long wall bears on
+        the lead-in and turns it into line); held at that yaw through the x probes and the
+        press. A tip that sinks by the dip during the probes has changed contact (more of the
+        lead-in went in): the probes restart there. Centred but not in after ``edge_settle``
+        s: the *yaw sweep* - a triangle wave of amplitude ``edge_sweep`` rad about the held
+        yaw at ``edge_sweep_rate`` rad/s, x, y compliant, pressing f_meet: the widest plugs
+        (DB-37/50, C19/C21-like) fit only within 2 c / W ~ 0.4-0.7 deg of the port's yaw, and
+        the plug drops in as the sweep passes it."""
         k, p = self.k, self.p
         rel = obs.depth - self.ref
-        if rel >= p.found_travel and self.j >= 4:
+        if rel >= p.found_travel and (self.j >= 4 or obs.depth - self.d_probe >= p.found_travel):
+            # centred and pressed in, or sank by found_travel during the probes (in by itself)
             return self._done(obs, f"entered at depth {obs.depth * 1e3:.2f} mm (centred)")
         if rel < 0.5 * self._dip:
             return self._resume_fine(obs, "lead-in popped out")
         j, dt = self.j, obs.t - self.t_probe
-        if j < 4 and dt >= k.edge_probe:
+        a = (1, 1, 0, 0)[j] if j < 4 else 1
+        rest = self._blocked(obs, a)
+        if j < 4 and obs.depth - self.d_probe > self._dip and self.restarts < 2:
+            self.restarts += 1  # sank further in: the extents so far were at another contact
+            self.j, self.t_probe, self.d_probe = 0, obs.t, obs.depth
+            self.ctr = obs.x[:2].copy()
+            j, dt = 0, 0.0
+        yaw_rate = (obs.x[5] - self.yaw_prev) / max(obs.t - self.t_yaw, 1e-9)
+        self.yaw_prev, self.t_yaw = float(obs.x[5]), obs.t
+        turning = j < 2 and abs(yaw_rate) > k.edge_yaw_rest and dt < 4 * k.edge_probe
+        if j < 4 and dt >= k.edge_probe and not turning:
             a, sgn = (1, 1, 0, 0)[j], (1, -1, 1, -1)[j]
             self.ext[j] = obs.x[a]
             if sgn < 0:
@@ -191,22 +221,31 @@ class EdgeSearch:
                 self.ctr[a] = 0.5 * (self.ext[j - 1] + self.ext[j])
             self.j, self.t_probe = j + 1, obs.t
             j, dt = self.j, 0.0
-            if j == 2:  # the long walls turned the plug into line: keep that yaw from here
-                self.yaw_lock = float(obs.x[5])
-        if j >= 4 and dt > k.dip_time:
+        t_sweep = 4 * k.edge_sweep / k.edge_sweep_rate
+        if j >= 4 and dt > k.edge_settle + t_sweep:
             return self._resume_fine(obs, "centred but not entered")
         w = k.kp_weak
         x_d = self.x_stage.copy()
         x_d[:2] = self.ctr
+        x_d[5] = self.yaw_ref
         lam_d = np.r_[0, 0, -p.meet_force, 0, 0, 0]
-        kp_x = np.r_[k.kp_pos, k.kp_pos, 0, k.kp_pos, k.kp_pos, w]
-        kp_f = np.r_[0, 0, k.kf_lin, 0, 0, k.edge_yaw_gain * k.kf_rot]
-        if j >= 2:  # x probes and the press: yaw held where the y probes left it
-            x_d[5], kp_x[5], kp_f[5] = self.yaw_lock, k.kp_pos, 0.0
+        kp_x = np.r_[k.kp_pos, k.kp_pos, 0, k.kp_pos, k.kp_pos, k.kp_pos]
+        kp_f = np.r_[0, 0, k.kf_lin, 0, 0, 0]
+        v_ff = _Z
+        if j < 2 and rest and dt > 0.25 * k.edge_probe:  # against the long wall: yaw yields
+            x_d[5], kp_x[5], kp_f[5] = obs.x[5], 0.0, k.edge_yaw_gain * k.kf_rot
+            self.yaw_ref = float(obs.x[5])
         if j < 4:
             a, sgn = (1, 1, 0, 0)[j], (1, -1, 1, -1)[j]
             lam_d[a], kp_x[a], kp_f[a] = sgn * k.probe_force, 0.0, 2 * k.kf_lin
-        return self._ph.Command(x_d, _Z, lam_d, kp_x, kp_f), RUNNING
+        elif dt > k.edge_settle:  # the yaw sweep (triangle wave from the held yaw)
+            s = (dt - k.edge_settle) * k.edge_sweep_rate / k.edge_sweep
+            x_d[5] = self.yaw_ref + k.edge_sweep * (1.0 - abs((s + 1.0) % 4.0 - 2.0))
+            up = ((s + 1.0) % 4.0) < 2.0
+            v_ff = np.r_[0, 0, 0, 0, 0, k.edge_sweep_rate if up else -k.edge_sweep_rate]
+            if k.edge_sweep_xy:
+                kp_x[:2], kp_f[:2] = w, k.kf_lin
+        return self._ph.Command(x_d, v_ff, lam_d, kp_x, kp_f), RUNNING
 
     # -- policy ------------------------------------------------------------------------
     def start(self, obs):
@@ -234,7 +273,7 @@ class EdgeSearch:
             # the meet may have put the lead-in into the hole already (a small error): probe
             # first; free motion beyond the lead-in's box means the top, then the slides
             self.ref, self.initial = obs.depth - self._dip, True
-            self._set(obs, "check")
+            self._set(obs, "check", x_prev=obs.x[:2].copy(), t_prev=obs.t, n_rest=0)
         elif on_top:  # the surface height (depth) where the plug met the top
             self.ref = obs.depth
             self._next_axis(obs)
@@ -264,7 +303,11 @@ class EdgeSearch:
                 self.initial, self.ref = False, obs.depth
                 self._next_axis(obs)
                 return self.step(obs)
-            if obs.t - self.t_stage > 3 * k.edge_probe:  # stopped by a wall: in the hole
+            rest = self._blocked(obs, 1) if hasattr(self, "t_prev") else False
+            self.n_rest = self.n_rest + 1 if rest else 0
+            if obs.t - self.t_stage > 3 * k.edge_probe and (
+                self.n_rest >= 3 or obs.t - self.t_stage > 10 * k.edge_probe
+            ):  # stopped by a wall (at rest for 3 ticks, not just slowed by friction): in the hole
                 self._log(obs, "edge search: the lead-in is in the hole")
                 return self._start_probe(obs)
             x_d = self.x_stage.copy()

@@ -113,7 +113,7 @@ class InsertionMemory:
     search saw the tip enter; misses: list of (2,) entry points that turned out MISSED;
     missed: the last embed attempt ended MISSED; resume: Recover re-centred, Search resumes;
     search_dt: s between pattern points; port_xy: (2,) port located by the edge search (NaN
-    where not yet).
+    where not yet); attempts: Recover runs (search attempts started).
     """
 
     x_meet: np.ndarray | None = None
@@ -132,6 +132,7 @@ class InsertionMemory:
     resume: bool = False
     search_dt: float = 0.01
     port_xy: np.ndarray | None = None
+    attempts: int = 0
 
 
 def hold(x, press: float = 0.0, kp: float = _DEFAULT.kp_pos) -> Command:
@@ -405,10 +406,17 @@ class Recover(Phase):
     def start(self, obs):
         super().start(obs)
         m = self.mem
-        self.first = m.search_x0 is None
+        m.attempts += 1
+        self.first = m.attempts == 1
         if self.first:
             return
         self.stage, self.target = "lift", None
+        if m.search_x0 is None or m.search_path is None:  # the edge search: locate afresh
+            m.port_xy, m.resume = None, False
+            self.target = (m.x_meet if m.x_meet is not None else obs.x)[:2].copy()
+            self.edge = True
+            return
+        self.edge = False
         if m.missed and m.misses and math.isfinite(m.search_clock):  # re-centre away from it
             o, q = m.search_x0[:2], m.misses[-1]
             rho = float(np.linalg.norm(q - o))
@@ -441,14 +449,16 @@ class Recover(Phase):
         x_d = self.x_up.copy()
         x_d[:2] = self.target
         if np.linalg.norm(obs.x[:2] - self.target) < 2e-4:
-            m.resume, m.missed = True, False
+            m.resume, m.missed = not self.edge, False
             return self.done(obs, f"re-centred after {len(m.misses)} miss(es)")
         return Command(x_d, _Z, _Z, np.full(6, k.kp_pos), _Z), RUNNING
 
 
 class Embed(Phase):
-    """Force ramp along -z (compliant x, y and rotations) until depth >= d_kappa - tol and the
-    pressing force >= f_embed; FAILURE (``reason`` starts with "jammed") on a jam; on MISSED
+    """Force ramp along -z (compliant x, y and rotations; roll and pitch only once the tip is
+    ``embed_rot_depth`` deeper than where Embed began: on the lead-in alone a compliant plug
+    pivots on its edge and tips over) until depth >= d_kappa - tol and the pressing force >=
+    f_embed; FAILURE (``reason`` starts with "jammed") on a jam; on MISSED
     the entry point is recorded as a miss (``memory.misses``)."""
 
     NAME = "Embed"
@@ -460,7 +470,7 @@ class Embed(Phase):
 
     def start(self, obs):
         super().start(obs)
-        self.t_jam, self.best, self.t_best = None, obs.depth, obs.t
+        self.t_jam, self.best, self.t_best, self.d0 = None, obs.depth, obs.t, obs.depth
         self.probe = None  # (t_start, direction index, x at the bottom)
 
     def _miss(self, obs, why):
@@ -525,6 +535,8 @@ class Embed(Phase):
         w = k.kp_weak
         kp_x = np.r_[w, w, 0, w, w, w]  # weak pose hold (no drift), force dominates
         kp_f = np.r_[k.kf_lin, k.kf_lin, k.kf_lin, k.kf_rot, k.kf_rot, k.kf_rot]
+        if obs.depth < self.d0 + k.embed_rot_depth:  # shallow: the walls do not hold roll
+            kp_x[3:5], kp_f[3:5] = k.kp_pos, 0.0  # and pitch yet; compliant they tip over
         return Command(self.x0, _Z, lam_d, kp_x, kp_f), RUNNING
 
 

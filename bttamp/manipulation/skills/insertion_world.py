@@ -20,6 +20,11 @@ the hinges are intrinsic x-y-z Euler angles, equal to the rotation vector to fir
 | ``plug`` | the connector plug (``arm_connectors.add_plug`` without its free joint) |
 | ``ft_force``/``ft_torque`` | F/T sensor at the plug tip site (wrench from hand onto plug) |
 | ``port`` | the port (``arm_connectors.add_port``), on a panel ``PORT_FOOT`` below its face |
+| ``hand_camera`` | with ``BenchConfig.marker``: a wrist camera on the hand (``CAMERA_MOUNT``), looking along -z |
+| ``port_marker`` | with ``BenchConfig.marker``: an ArUco marker on the panel beside the port (``marker_pose``) |
+
+The camera and marker serve the PBVS Meet (``insertion_pbvs``): the marker's pose in the port
+frame is part of the connector model (known), so its PnP pose in the camera gives the hole.
 """
 
 from __future__ import annotations
@@ -32,9 +37,27 @@ import numpy as np
 
 from bttamp.sim import arm_connectors as ac
 
-__all__ = ["BenchConfig", "InsertionBench", "make_bench", "mouth_height", "rotvec_to_quat"]
+__all__ = [
+    "CAMERA_FOVY",
+    "CAMERA_MOUNT",
+    "MARKER_DICT",
+    "MARKER_ID",
+    "MARKER_SIZE",
+    "BenchConfig",
+    "InsertionBench",
+    "make_bench",
+    "marker_pose",
+    "mouth_height",
+    "rotvec_to_quat",
+]
 
 JOINTS = ("hx", "hy", "hz", "hrx", "hry", "hrz")
+MARKER_SIZE = 0.012  # m, black-square side of the port's ArUco marker
+MARKER_ID = 7
+MARKER_DICT = "DICT_4X4_50"
+MARKER_GAP = 0.004  # m between the port's outer wall and the marker's quiet zone
+CAMERA_MOUNT = (0.0, -0.03, 0.09)  # m, hand camera in the TCP (tip) frame at the start pose
+CAMERA_FOVY = 42.6  # deg, D435 colour stream (2 atan(240 / 615))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +71,8 @@ class BenchConfig:
       mass: kg reflected mass per linear axis (armature of the slides).
       inertia: kg m^2 reflected inertia per rotational axis.
       friction: sliding friction coefficient of every geom.
+      marker: add the hand camera and the port's marker (PBVS Meet); off: the bench is
+        unchanged.
     """
 
     timestep: float = 0.002
@@ -56,6 +81,7 @@ class BenchConfig:
     mass: float = 2.0
     inertia: float = 2.0e-3
     friction: float = 0.3
+    marker: bool = False
 
 
 def rotvec_to_quat(r) -> np.ndarray:
@@ -75,6 +101,18 @@ def mouth_height(g: ac.ConnectorGeometry) -> float:
 def _start_height(g: ac.ConnectorGeometry) -> float:
     """z of the plug tip at the start, m: 5 mm above the mouth."""
     return mouth_height(g) + 0.005
+
+
+def marker_pose(g: ac.ConnectorGeometry) -> np.ndarray:
+    """(3,) position, m, of the port marker's frame (centre of its printed face, axes those of
+    the port frame) in the port frame: on the panel (``PORT_FOOT`` below the face), beside the
+    port's -y wall (BNC: its base) with a ``MARKER_GAP`` gap."""
+    from bttamp.sim import arm_markers
+
+    _, cells = arm_markers.marker_image(MARKER_DICT, MARKER_ID)
+    half = 0.5 * MARKER_SIZE * (cells + 2) / cells  # quiet zone included
+    hy = 0.5 * g.width + 0.006 if g.category == "bnc" else ac._port_half_extent(g)[1]
+    return np.array([0.0, -(hy + MARKER_GAP + half), -ac.PORT_FOOT + 1e-5])
 
 
 def make_bench(g: ac.ConnectorGeometry, port_pose=(0.0,) * 6, cfg: BenchConfig | None = None):
@@ -118,6 +156,15 @@ def make_bench(g: ac.ConnectorGeometry, port_pose=(0.0,) * 6, cfg: BenchConfig |
         spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
                           gainprm=[kp] + [0] * 9, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
                           biasprm=[0, -kp, -kv] + [0] * 7)  # fmt: skip
+    if cfg.marker:
+        from bttamp.sim import arm_markers
+
+        arm_markers.add_marker(spec, panel, "port_marker", MARKER_DICT, MARKER_ID, MARKER_SIZE,
+                               marker_pose(g))  # fmt: skip
+        wb.add_light(pos=[0, 0, 0.5], dir=[0, 0, -1])
+        # the hand frame is the TCP frame; MuJoCo cameras look along their -z with y up, so
+        # the identity orientation looks down the hole axis
+        hand.add_camera(name="hand_camera", pos=list(CAMERA_MOUNT), fovy=CAMERA_FOVY)
     plug = ac.add_plug(hand, g, "plug", (0, 0, 0))
     spec.delete(spec.joint("plug_free"))
     plug.gravcomp = 1.0
