@@ -1,0 +1,193 @@
+"""Passivity (or PD) + ALIP walking on a C-MuJoCo Cassie plant: fast tuning and diagnostics.
+
+B robots (one per commanded speed) are stepped by C MuJoCo; the jitted walking controller
+runs vmapped over them each tick on MJX quantities recomputed from the C states (as in
+tests/control/test_walk_passivity.py). The controller is built on a copy of the model with
+very wide motor ranges, so it returns the *raw* torque demand; this script clips it at the
+real motor limits itself (explicit saturation, counted per motor). No external forces.
+
+Reports per speed: fall time, mean speed after ``--settle``, footstep error median/max,
+step time, peak-to-valley CoM speed per step, saturated ticks per motor and the raw demand
+percentiles relative to each motor's limit.
+
+    MENAGERIE_ROOT=/work/shared/menagerie .venv/bin/python scripts/walk_passivity_cplant.py \
+        --speeds 1.0 1.5 2.0 --seconds 20 --set step_period=0.3 max_step=0.8
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import resource
+import time
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from bttamp.control import WalkCommand, WalkingConfig, cassie_kinematics, make_walking_controller
+from bttamp.sim import cassie_constants as names
+from bttamp.sim.cassie_model import build_model
+
+
+def _parse_set(items):
+    out = {}
+    for item in items or []:
+        k, v = item.split("=", 1)
+        try:
+            out[k] = ast.literal_eval(v)
+        except (ValueError, SyntaxError):
+            out[k] = v
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--speeds", type=float, nargs="+", default=[1.0, 1.5, 2.0])
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--ramp", type=float, default=2.0)
+    ap.add_argument("--settle", type=float, default=4.0)
+    ap.add_argument("--substeps", type=int, default=1)  # physics steps per control tick
+    ap.add_argument("--law", default="passivity")
+    ap.add_argument("--set", nargs="*", help="WalkingConfig overrides key=value")
+    ap.add_argument("--out", default=None, help="JSON file for the summary")
+    ap.add_argument("--log", default=None, help="npz file for the per-tick log")
+    args = ap.parse_args()
+
+    model = build_model()
+    wide = build_model()
+    wide.actuator_ctrlrange[:] = np.array([-1e6, 1e6])
+    lo, hi = model.actuator_ctrlrange.T.astype(np.float32)
+    config = WalkingConfig(law=args.law, footstep="alip", **_parse_set(args.set))
+    dt = args.substeps * model.opt.timestep
+    mx = mjx.put_model(wide)
+    ctl = make_walking_controller(wide, mx, config, dt)
+    d0 = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, d0, model.key(names.HOME_KEY).id)
+    mujoco.mj_forward(model, d0)
+    dx0 = mjx.put_data(model, d0)
+
+    def tick(cs, qpos, qvel, t, vx):
+        dx = dx0.replace(qpos=qpos, qvel=qvel, time=t)
+        dx = mjx.crb(mx, mjx.com_pos(mx, mjx.kinematics(mx, dx)))
+        dx = mjx.rne(mx, mjx.passive(mx, mjx.com_vel(mx, dx)))
+        raw, cs = ctl.step(cs, dx, WalkCommand(jnp.stack([vx, 0.0]), jnp.zeros(())))
+        kin = cassie_kinematics(ctl.indices, dx)
+        return raw, cs, kin.com_vel, kin.foot_pos
+
+    vtick = jax.jit(jax.vmap(tick))
+    nb = len(args.speeds)
+    cs1 = jax.tree.map(lambda x: np.asarray(x), jax.jit(ctl.init)(dx0))
+    cs = jax.tree.map(lambda x: jnp.asarray(np.stack([x] * nb)), cs1)
+    ds = [mujoco.MjData(model) for _ in range(nb)]
+    for d in ds:
+        mujoco.mj_resetDataKeyframe(model, d, model.key(names.HOME_KEY).id)
+        mujoco.mj_forward(model, d)
+    speeds = np.asarray(args.speeds, np.float32)
+    n = int(round(args.seconds / dt))
+    alive = np.ones(nb, bool)
+    fall_t = np.full(nb, np.nan)
+    sat = np.zeros((nb, model.nu), np.int64)
+    keys = (
+        "t",
+        "vx",
+        "raw",
+        "stance",
+        "step",
+        "td_pos",
+        "td_target",
+        "t_step",
+        "height",
+        "y",
+        "y_des",
+        "vy",
+    )
+    log = {k: [] for k in keys}
+    c0, w0 = time.process_time(), time.time()
+    for i in range(n):
+        t = ds[0].time
+        vx = np.minimum(t / max(args.ramp, 1e-9), 1.0) * speeds
+        qpos = np.stack([d.qpos for d in ds]).astype(np.float32)
+        qvel = np.stack([d.qvel for d in ds]).astype(np.float32)
+        raw, cs, com_vel, _ = vtick(cs, qpos, qvel, jnp.full(nb, t, jnp.float32), vx)
+        raw = np.asarray(raw)
+        ctrl = np.clip(raw, lo, hi)
+        sat += alive[:, None] & ((raw < lo) | (raw > hi))
+        for b, d in enumerate(ds):
+            if alive[b]:
+                d.ctrl[:] = ctrl[b]
+                mujoco.mj_step(model, d, nstep=args.substeps)
+                if d.qpos[2] < 0.55 or not np.isfinite(d.qpos).all():
+                    alive[b] = False
+                    fall_t[b] = d.time
+        if i == 0:
+            c0, w0 = time.process_time(), time.time()  # after compile
+        for k, v in zip(
+            keys,
+            (t, np.asarray(com_vel)[:, 0], raw, np.asarray(cs.stance), np.asarray(cs.step_count),
+             np.asarray(cs.td_pos), np.asarray(cs.td_target), np.asarray(cs.t_step),
+             np.array([d.qpos[2] for d in ds]), np.asarray(cs.outputs),
+             np.asarray(cs.outputs_des), np.asarray(com_vel)[:, 1]),
+            strict=True,
+        ):  # fmt: skip
+            log[k].append(v)
+        if not alive.any():
+            break
+    cpu, wall = time.process_time() - c0, time.time() - w0
+    L = {k: np.asarray(v) for k, v in log.items()}
+    names_m = [model.actuator(i).name for i in range(model.nu)]
+    lim = hi.astype(np.float64)
+    rows = []
+    for b, v in enumerate(speeds):
+        end = len(L["t"]) if alive[b] else int(np.searchsorted(L["t"], fall_t[b]))
+        tt = L["t"][:end]
+        late = tt > args.settle
+        vxb = L["vx"][:end, b]
+        step = L["step"][:end, b]
+        new = np.flatnonzero(np.diff(step) > 0) + 1
+        new_late = new[tt[new] > args.settle]
+        err = np.linalg.norm(L["td_pos"][new_late, b, :2] - L["td_target"][new_late, b, :2], axis=1)
+        ptv = [np.ptp(vxb[a:c]) for a, c in zip(new_late[:-1], new_late[1:], strict=True)]
+        tstep = L["t_step"][new_late - 1, b] if new_late.size else np.array([np.nan])
+        ratio = np.abs(L["raw"][:end, b]) / lim
+        rows.append(
+            dict(
+                speed=float(v),
+                fell_at=None if alive[b] else float(fall_t[b]),
+                duration=float(tt[-1]) if tt.size else 0.0,
+                mean_speed=float(vxb[late].mean()) if late.any() else None,
+                footstep_median_cm=float(np.median(err) * 100) if err.size else None,
+                footstep_max_cm=float(err.max() * 100) if err.size else None,
+                step_time=float(np.mean(tstep)),
+                steps=int(step[-1]) if step.size else 0,
+                ptv=float(np.median(ptv)) if ptv else None,
+                sat={nm: int(s) for nm, s in zip(names_m, sat[b], strict=True) if s},
+                demand_p99={
+                    nm: round(float(np.percentile(r, 99)), 2)
+                    for nm, r in zip(names_m, ratio.T, strict=True)
+                },  # fmt: skip
+            )
+        )
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    summary = dict(
+        config={k: v for k, v in vars(config).items()},
+        law=args.law,
+        substeps=args.substeps,
+        loop_cpu_s=cpu,
+        loop_wall_s=wall,
+        process_cpu_s=ru.ru_utime + ru.ru_stime,
+        rows=rows,
+    )
+    print(json.dumps(summary, indent=1, default=str))
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(summary, f, indent=1, default=str)
+    if args.log:
+        np.savez_compressed(args.log, speeds=speeds, **L)
+
+
+if __name__ == "__main__":
+    main()

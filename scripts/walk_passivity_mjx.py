@@ -1,0 +1,112 @@
+"""Passivity + ALIP walking in MJX (the full plant), one vmap over speeds: issue-7 table.
+
+Runs ``bttamp.experiments.walk_common.batched_walks`` (MJX Cassie at 2 kHz, controller at
+2 kHz, explicit torque clipping counted per motor in the controller's ``sat_count``) and
+writes a JSON table per speed: speed error after ``--settle``, footstep error median/max,
+peak-to-valley, fall time, step time and saturated ticks per motor.
+
+    MENAGERIE_ROOT=/work/shared/menagerie .venv/bin/python scripts/walk_passivity_mjx.py \
+        --speeds 0.5 1.0 1.5 2.0 --seconds 60 --out results/walk_passivity/s3_60s.json \
+        --set step_period=0.3 max_step=0.8
+
+On a GPU: ``scripts/gpu_run.sh python3 scripts/walk_passivity_mjx.py ...`` (writes under
+``$OUT`` when it is set).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import os
+import pathlib
+import resource
+import time
+
+import numpy as np
+
+
+def _parse_set(items):
+    out = {}
+    for item in items or []:
+        k, v = item.split("=", 1)
+        try:
+            out[k] = ast.literal_eval(v)
+        except (ValueError, SyntaxError):
+            out[k] = v
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--speeds", type=float, nargs="+", default=[0.5, 1.0, 1.5, 2.0])
+    ap.add_argument("--seeds", type=int, default=1)
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--ramp", type=float, default=2.0)
+    ap.add_argument("--settle", type=float, default=4.0)
+    ap.add_argument("--record-every", type=int, default=20)
+    ap.add_argument("--law", default="passivity")
+    ap.add_argument("--set", nargs="*", help="WalkingConfig overrides key=value")
+    ap.add_argument("--out", default="results/walk_passivity/run.json")
+    args = ap.parse_args()
+
+    import jax.numpy as jnp
+
+    from bttamp.control import WalkingConfig, motor_names, walk_summary
+    from bttamp.experiments.sim_config import CassieSimSection
+    from bttamp.experiments.walk_common import batched_walks, split_log
+    from bttamp.sim.cassie import CassieEnv
+
+    wcfg = WalkingConfig(law=args.law, footstep="alip", **_parse_set(args.set))
+    env = CassieEnv(CassieSimSection().env_config())
+    speeds = np.repeat(np.asarray(args.speeds, np.float32), args.seeds)
+    params = np.stack([speeds, np.full_like(speeds, args.ramp)], axis=1)
+
+    def schedule(t, p):
+        a = jnp.clip(t / jnp.maximum(p[1], 1e-9), 0.0, 1.0)
+        return jnp.stack([a * p[0], jnp.zeros(()), jnp.zeros(())])
+
+    c0, w0 = time.process_time(), time.time()
+    log = batched_walks(
+        env, wcfg, schedule, params, np.arange(len(speeds)), args.seconds, args.record_every
+    )
+    cpu, wall = time.process_time() - c0, time.time() - w0
+    names = motor_names(env.mj_model)
+    rows = []
+    for b, v in enumerate(speeds):
+        one = split_log(log, b)
+        s = walk_summary(one, args.settle)
+        new = np.flatnonzero(np.diff(one.step_count) > 0) + 1
+        new = new[one.time[new] > args.settle]
+        s["step_time"] = float(one.t_step[new - 1].mean()) if new.size else float("nan")
+        s["sat_per_motor"] = {n: int(c) for n, c in zip(names, one.sat_count[-1], strict=True)}
+        rows.append({"speed": float(v), **{k: _py(x) for k, x in s.items()}})
+        print(json.dumps(rows[-1]), flush=True)
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    out = pathlib.Path(os.environ.get("OUT", "")) / args.out if "OUT" in os.environ else None
+    out = out or pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    summary = dict(
+        config={k: _py(v) for k, v in vars(wcfg).items()},
+        seconds=args.seconds,
+        settle=args.settle,
+        run_cpu_s=cpu,
+        run_wall_s=wall,
+        process_cpu_s=ru.ru_utime + ru.ru_stime,
+        rows=rows,
+    )
+    out.write_text(json.dumps(summary, indent=1))
+    np.savez_compressed(out.with_suffix(".npz"), **log._asdict())
+    print(f"wrote {out} (run {cpu:.0f} s CPU, {wall:.0f} s wall)")
+
+
+def _py(x):
+    if isinstance(x, (np.generic, np.ndarray)):
+        return x.tolist()
+    if isinstance(x, tuple):
+        return list(x)
+    return x
+
+
+if __name__ == "__main__":
+    main()
