@@ -52,7 +52,7 @@ def main():
 
     import jax.numpy as jnp
 
-    from bttamp.control import WalkingConfig, motor_names, walk_summary
+    from bttamp.control import WalkingConfig, walk_summary
     from bttamp.experiments.sim_config import CassieSimSection
     from bttamp.experiments.walk_common import batched_walks, split_log
     from bttamp.sim.cassie import CassieEnv
@@ -71,7 +71,11 @@ def main():
         env, wcfg, schedule, params, np.arange(len(speeds)), args.seconds, args.record_every
     )
     cpu, wall = time.process_time() - c0, time.time() - w0
-    names = motor_names(env.mj_model)
+    names = [env.mj_model.actuator(i).name for i in range(env.mj_model.nu)]
+    out = pathlib.Path(os.environ["OUT"]) / args.out if os.environ.get("OUT") else None
+    out = out or pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out.with_suffix(".npz"), **log._asdict())  # first: the raw log
     rows = []
     for b, v in enumerate(speeds):
         one = split_log(log, b)
@@ -83,9 +87,6 @@ def main():
         rows.append({"speed": float(v), **{k: _py(x) for k, x in s.items()}})
         print(json.dumps(rows[-1]), flush=True)
     ru = resource.getrusage(resource.RUSAGE_SELF)
-    out = pathlib.Path(os.environ.get("OUT", "")) / args.out if "OUT" in os.environ else None
-    out = out or pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     summary = dict(
         config={k: _py(v) for k, v in vars(wcfg).items()},
         seconds=args.seconds,
@@ -96,7 +97,6 @@ def main():
         rows=rows,
     )
     out.write_text(json.dumps(summary, indent=1))
-    np.savez_compressed(out.with_suffix(".npz"), **log._asdict())
     print(f"wrote {out} (run {cpu:.0f} s CPU, {wall:.0f} s wall)")
 
 
