@@ -91,6 +91,11 @@ class WalkingConfig:
     # Passivity qdd_r with Jdot_y qdot (output curvature). Off: measured no better (C plant,
     # T = 0.3 s, max_step 0.8 m, 1.5 m/s: fell at 6.1 s with it, 8.0 s without).
     passivity_jdot: bool = False
+    # Passivity swing-output rates with the true pelvis angular velocity (IMU) instead of
+    # the one the stance map infers with the stance ankle fixed: the passive stance ankle
+    # turns at about v/h (1.7 rad/s at 1.5 m/s), which the fixed-ankle map reads as pelvis
+    # pitch rate, biasing de of the swing leg pitch and braking the swing (see _passivity).
+    passivity_base_rate: bool = True
 
     def __post_init__(self):
         if self.law not in ("pd", "passivity"):
@@ -351,6 +356,11 @@ def make_walking_controller(
                 jac = virtual_outputs(idx, kq, dq.qpos, st, command.heading).jac
                 return jac @ constraint_map(idx, kq, dq, st, perm) @ qd_a
 
+            if cfg.passivity_base_rate:  # swing rates: true pelvis twist, rigid swing leg
+                v_rigid = (tmap @ data.qvel[perm[:9]]).at[:6].set(data.qvel[:6])
+                rate_rigid = out.jac @ v_rigid
+                de = jnp.where(_TORSO_SLOTS | _STANCE_LEG_SLOT, rate_full, rate_rigid) - dy_d
+                de_q = solve(de)
             extra = output_rate if cfg.passivity_jdot else None
             red, mbar_rate, jdot_qd = reduced_model_rate(
                 idx, mx, data, qrate, st, perm, body_mass, extra
