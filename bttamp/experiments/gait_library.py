@@ -66,6 +66,13 @@ class Config(ExperimentConfig):
     dense: int = 40  # re-check points per collocation interval (self-collision)
     check_tol: float = 1e-3  # re-check tolerance (issue: constraints to 1e-3)
     progress: bool = True
+    # second refinement stage (bttamp.trajopt._tracking): track every re-checked primitive
+    # with the walking controller in batched MJX; untracked transitions leave the table
+    track_inputs: bool = True  # write track_inputs.npz (full-model start states, targets)
+    track: bool = False  # run the MJX tracking here (CPU: minutes of compile; GPU: see docs)
+    track_results: str = ""  # or merge a track_results.npz of benchmarks/trajopt_track.py
+    track_law: str = "pd"  # walking controller law of the in-process tracking
+    track_batch: int = 0  # primitives per vmapped MJX call (0: all)
 
 
 def candidates(cfg: Config) -> list:
@@ -131,9 +138,15 @@ def run(cfg: Config, out: RunDir) -> dict:
     solver_table = feasibility_table(lib, spec.cells, mirror=cfg.mirror)
     table = (feasibility_table(lib, spec.cells, mirror=cfg.mirror, passed=passed)
              if cfg.verify else solver_table)  # fmt: skip
+    recheck_table = table
+    keep = lib.feasible & passed if cfg.verify else lib.feasible.copy()
+    tracked, track_metrics = _track_stage(cfg, lib, keep, out)
+    if tracked is not None:
+        table = feasibility_table(lib, spec.cells, mirror=cfg.mirror, passed=keep & tracked)
     np.savez_compressed(out.path / "to_feasibility.npz", feasible=table["feasible"],
                         candidates=table["candidates"],
-                        solver_feasible=solver_table["feasible"])  # fmt: skip
+                        solver_feasible=solver_table["feasible"],
+                        recheck_feasible=recheck_table["feasible"])  # fmt: skip
     out.save_table("candidates", {
         "family": lib.family, "cs": lib.index[:, 0], "cl": lib.index[:, 1],
         "f": lib.index[:, 2], "ns": lib.index[:, 3], "nl": lib.index[:, 4],
@@ -141,6 +154,8 @@ def run(cfg: Config, out: RunDir) -> dict:
         "check_passed": passed, "reason": lib.reason, "status": lib.status,
         "solve_time_s": lib.solve_time, "iterations": lib.iterations, "warm": lib.warm,
         "cost": lib.cost, **{f"check_{k}": v for k, v in checks.items()},
+        **({} if tracked is None else {"tracked": tracked}),
+        "cpu_time_s": lib.cpu_time,
     })  # fmt: skip
     fam = lambda f: lib.family == f
     feas = lib.feasible
@@ -184,8 +199,64 @@ def run(cfg: Config, out: RunDir) -> dict:
         "thesis_time_per_candidate_s": THESIS["minutes"] * 60 / 738,
         "table_feasible_entries": int(table["feasible"].sum()),
         "table_feasible_entries_solver": int(solver_table["feasible"].sum()),
-        "table_source": "re-check" if cfg.verify else "solver",
+        "table_feasible_entries_recheck": int(recheck_table["feasible"].sum()),
+        "table_source": (
+            "tracking" if tracked is not None else "re-check" if cfg.verify else "solver"
+        ),  # fmt: skip
+        **track_metrics,
     }
+
+
+def _track_stage(cfg: Config, lib, keep: np.ndarray, out: RunDir):
+    """Writes track_inputs.npz; runs or merges the MJX tracking stage.
+
+    Returns ``(tracked (n,) bool or None when no tracking result is available, metrics)``.
+    """
+    metrics: dict = {}
+    if not (cfg.track_inputs or cfg.track or cfg.track_results):
+        return None, metrics
+    from bttamp.sim.cassie import CassieEnv
+    from bttamp.trajopt import cassie_to_model
+    from bttamp.trajopt._tracking import track_primitives, track_verdict, tracking_inputs
+
+    env = CassieEnv()
+    joints = tuple(cassie_to_model().tree.joint_names)
+    inputs = tracking_inputs(lib, keep, env.mj_model, joints)
+    np.savez(out.path / "track_inputs.npz", **inputs)
+    metrics["track_primitives"] = len(inputs["row"])
+    n = len(lib.feasible)
+    if cfg.track_results:
+        with np.load(cfg.track_results) as z:
+            rows, ok, reason = z["row"], z["tracked"], z["reason"]
+        if not np.array_equal(np.sort(rows), inputs["row"]):
+            from bttamp.trajopt import LibraryError
+
+            raise LibraryError(
+                f"gait_library.track_results: {cfg.track_results} tracks library rows that "
+                f"are not this run's re-checked primitives ({len(rows)} rows against "
+                f"{len(inputs['row'])}); regenerate it from this run's track_inputs.npz"
+            )
+        metrics["track_source"] = str(cfg.track_results)
+    elif cfg.track:
+        from bttamp.control import WalkingConfig
+
+        t0 = time.perf_counter()
+        end = track_primitives(inputs, env=env, walking=WalkingConfig(law=cfg.track_law),
+                               batch=cfg.track_batch)  # fmt: skip
+        v = track_verdict(end, inputs)
+        rows, ok, reason = inputs["row"], v["tracked"], v["reason"]
+        np.savez(out.path / "track_results.npz", row=rows, **v)
+        metrics["track_time_s"] = time.perf_counter() - t0
+        metrics["track_source"] = "in-process"
+    else:
+        return None, metrics
+    tracked = np.zeros(n, bool)
+    tracked[rows] = ok
+    metrics["tracked"] = int(tracked.sum())
+    metrics["track_failed_by_reason"] = {
+        str(r): int((reason == r).sum()) for r in np.unique(reason) if r
+    }  # fmt: skip
+    return tracked, metrics
 
 
 def _finished_chunks(folder) -> list[int]:

@@ -4,7 +4,9 @@ Stages: casadi RNEA/CRBA of the rigid TO model (_dynamics, _cassie_model, _cassi
 Hermite-Simpson tables (_collocation); the OWS NLP of eq. 3.5 (_ows, _nlp); MuJoCo re-checks
 (_verify); candidate keyframe transitions from T_SE (_candidates); the parallel, resumable gait
 library and its TO-feasibility table (_library); online interpolation of primitives
-(_interpolate); left-right mirroring of coordinates, transitions and NLP vectors (_mirror).
+(_interpolate); left-right mirroring of coordinates, transitions and NLP vectors (_mirror);
+the second refinement stage, primitives tracked by the walking controller in MJX (_tracking,
+casadi-free so that it runs on GPU nodes).
 """
 
 from bttamp.trajopt._candidates import Candidate as Candidate
@@ -62,6 +64,12 @@ from bttamp.trajopt._ows import OWSConfig as OWSConfig
 from bttamp.trajopt._ows import OWSProblem as OWSProblem
 from bttamp.trajopt._ows import OWSSolution as OWSSolution
 from bttamp.trajopt._ows import Transition as Transition
+from bttamp.trajopt._tracking import TrackConfig as TrackConfig
+from bttamp.trajopt._tracking import euler_zyx_quat as euler_zyx_quat
+from bttamp.trajopt._tracking import to_full_state as to_full_state
+from bttamp.trajopt._tracking import track_primitives as track_primitives
+from bttamp.trajopt._tracking import track_verdict as track_verdict
+from bttamp.trajopt._tracking import tracking_inputs as tracking_inputs
 from bttamp.trajopt._tree import JOINT_BALL as JOINT_BALL
 from bttamp.trajopt._tree import JOINT_FREE as JOINT_FREE
 from bttamp.trajopt._tree import JOINT_HINGE as JOINT_HINGE
@@ -96,6 +104,12 @@ __all__ = [
     "OWSProblem",
     "TABLES",
     "verify_solution",
+    "TrackConfig",
+    "euler_zyx_quat",
+    "to_full_state",
+    "track_primitives",
+    "track_verdict",
+    "tracking_inputs",
     "mirror_coordinates",
     "mirror_transition",
     "mirror_vector",

@@ -27,10 +27,12 @@ feasible only when every candidate mapped to it is solver-feasible *and* passes 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import json
 import multiprocessing as mp
+import os
 import pathlib
 import time
 from collections.abc import Sequence
@@ -49,6 +51,9 @@ __all__ += ["recheck_library", "RECHECKS"]
 
 LIBRARY_VERSION = 3  # 2: the raw NLP vectors ``x`` (warm starts, seeds); 3: ``cpu_time``
 _READS = (2, 3)  # file versions load_library reads (2: cpu_time filled with NaN)
+# chunk files of versions 2 and 3 differ only by ``cpu_time`` (NaN when absent), so the
+# resume fingerprint keeps format 2: sweeps written before version 3 still resume
+_CHUNK_FORMAT = 2
 NQ, NU = 18, 10  # rigid Cassie TO model (cassie_to_model)
 
 
@@ -87,7 +92,7 @@ def _params(tr) -> np.ndarray:
 
 
 def _fingerprint(cands: Sequence[Candidate], config: OWSConfig, chunk_size: int, retry) -> str:
-    h = hashlib.sha256(f"v{LIBRARY_VERSION}|{chunk_size}|{retry}|{config!r}".encode())
+    h = hashlib.sha256(f"v{_CHUNK_FORMAT}|{chunk_size}|{retry}|{config!r}".encode())
     for c in cands:
         h.update(repr((c.family, c.index, tuple(_params(c.transition)), c.transition.stance,
                        c.tse_reason)).encode())  # fmt: skip
@@ -189,6 +194,26 @@ def solve_chunk(
 def _run_chunk(args):
     k, cands, seeds, scale, cold_retry, warm_start = args
     return k, solve_chunk(_WORKER["problem"], cands, seeds, scale, cold_retry, warm_start)
+
+
+@contextlib.contextmanager
+def _one_blas_thread():
+    """Spawned workers start with one BLAS thread (the environment is read at their start).
+
+    casadi's wheel links a threaded OpenBLAS (MUMPS calls it): by default every IPOPT process
+    runs 3 threads, so two workers on two cores oversubscribe them. Variables the caller set
+    are left as they are.
+    """
+    keys = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
+    old = {k: os.environ.get(k) for k in keys}
+    for k in keys:
+        os.environ.setdefault(k, "1")
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
 
 
 def order_candidates(cands: Sequence[Candidate], scale: np.ndarray | None = None) -> list[int]:
@@ -330,7 +355,8 @@ def solve_library(
         ctx = mp.get_context("spawn")  # casadi/jax state does not survive fork safely
         legs = tuple(sorted({c.transition.stance for c in candidates}))
         pending, running = list(todo), {}
-        with ctx.Pool(min(workers, len(todo)), _init_worker, (config, legs)) as pool:
+        with _one_blas_thread(), ctx.Pool(min(workers, len(todo)), _init_worker,
+                                          (config, legs)) as pool:  # fmt: skip
 
             def submit():
                 k = pending.pop(0)

@@ -1,0 +1,85 @@
+"""Second refinement stage of the gait library (issue 12): every feasible primitive tracked in
+batched MJX by the walking controller (``bttamp/trajopt/_tracking.py``; the definition of
+"track" is in its docstring). Runs without casadi (GPU nodes): it loads that one file by path
+instead of importing ``bttamp.trajopt``.
+
+Input: ``track_inputs.npz`` written by the ``gait_library`` experiment (``track_inputs: true``;
+host side, C MuJoCo: full-model start states, foot targets, durations, end keyframes).
+Output (``$OUT`` if set, else ``results/gait_library_track/``): ``track_results.npz``
+(``row`` library rows, ``tracked``, ``reason``, errors, end records) and ``track_metrics.json``
+(counts, timings). The experiment merges ``track_results.npz`` back into the table
+(``track_results: <path>``).
+
+  scripts/gpu_run.sh python3 benchmarks/trajopt_track.py \\
+      --inputs results/gait_library/full_s3/track_inputs.npz [--n 8] [--batch 0]
+  MENAGERIE_ROOT=/work/shared/menagerie .venv/bin/python benchmarks/trajopt_track.py --n 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import pathlib
+import sys
+import time
+
+os.environ.setdefault("MENAGERIE_ROOT", "/work/shared/menagerie")
+
+import numpy as np  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _tracking():
+    spec = importlib.util.spec_from_file_location(
+        "bttamp_trajopt_tracking", ROOT / "bttamp" / "trajopt" / "_tracking.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--inputs", default="results/gait_library/full_s3/track_inputs.npz")
+    ap.add_argument("--n", type=int, default=0, help="first n primitives only (0: all)")
+    ap.add_argument("--batch", type=int, default=0, help="primitives per vmapped call (0: all)")
+    ap.add_argument("--law", default="pd", choices=("pd", "passivity"))
+    a = ap.parse_args(argv)
+    import jax
+
+    tr = _tracking()
+    from bttamp.control import WalkingConfig
+
+    with np.load(a.inputs) as z:
+        inputs = {k: z[k] for k in z.files}
+    if a.n:
+        inputs = {k: v[: a.n] for k, v in inputs.items()}
+    k = len(inputs["row"])
+    t0, c0 = time.perf_counter(), time.process_time()
+    end = tr.track_primitives(inputs, walking=WalkingConfig(law=a.law), batch=a.batch)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    v = tr.track_verdict(end, inputs)
+    out = pathlib.Path(os.environ.get("OUT") or ROOT / "results" / "gait_library_track")
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez(out / "track_results.npz", row=inputs["row"], **v,
+             **{f"end_{key}": val for key, val in end.items()})  # fmt: skip
+    reasons = {r: int((v["reason"] == r).sum()) for r in np.unique(v["reason"]) if r}
+    metrics = {
+        "primitives": k, "tracked": int(v["tracked"].sum()), "failed_by_reason": reasons,
+        "foot_err_median_m": float(np.median(v["foot_err"])),
+        "pos_err_abs_median_m": np.median(np.abs(v["pos_err"]), axis=0).tolist(),
+        "vel_err_abs_median_mps": np.median(np.abs(v["vel_err"]), axis=0).tolist(),
+        "wall_s": wall, "cpu_s": cpu, "law": a.law, "batch": a.batch or k,
+        "device": str(jax.devices()[0]), "inputs": str(a.inputs),
+    }  # fmt: skip
+    (out / "track_metrics.json").write_text(json.dumps(metrics, indent=1))
+    print(json.dumps(metrics, indent=1))
+    return metrics
+
+
+if __name__ == "__main__":
+    main()
