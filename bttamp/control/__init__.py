@@ -32,6 +32,7 @@ from bttamp.control._outputs import (
 )
 from bttamp.control._passivity import (
     closed_loop_residual,
+    measured_base_output_rates,
     passivity_torque,
     position_data,
     qpos_rate_fn,
@@ -84,6 +85,7 @@ __all__ = [
     "heuristic_footstep",
     "lip_orbit_velocity",
     "make_walking_controller",
+    "measured_base_output_rates",
     "peak_to_valley",
     "passivity_torque",
     "position_data",

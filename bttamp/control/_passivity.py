@@ -109,6 +109,32 @@ def reduced_model_rate(
     return red, tangent.mbar, extra_rate
 
 
+def measured_base_output_rates(
+    out_jac: jax.Array, tmap: jax.Array, qvel: jax.Array, perm: jax.Array
+) -> jax.Array:
+    """(9,) output rates from the controlled joint rates with the measured pelvis twist.
+
+    ``J_y v`` with ``v = T qdot_c`` (the stance map of
+    :func:`bttamp.control.constraint_map`: springs rigid, loops closed) except that the
+    floating-base part of ``v`` is the measured one (IMU), ``v[:6] = qvel[:6]``.
+
+    Why: ``T`` holds the stance foot flat *and the stance ankle fixed*, so it infers the
+    pelvis motion from the stance motors alone. The passive stance ankle of eq. 4.15 turns
+    at about v_x / h while walking (1.7 rad/s at 1.5 m/s), which ``T qdot_c`` reads as a
+    pelvis pitch rate of the same size; the swing outputs (leg roll, pitch, length, foot
+    pitch, hip yaw: functions of the pelvis orientation and the swing joints only) then get
+    a rate bias that grows with speed and brakes the swing through the D term (measured, C
+    plant at 1.5 m/s: the swing leg pitch lagged 0.06-0.1 rad, touch-downs 8-12 cm short;
+    with these rates 1-3 cm). With rigid springs the swing rows are exact.
+
+    Args:
+      out_jac: (9, nv) output Jacobian (:func:`bttamp.control.virtual_outputs`).
+      tmap: (nv, 9) stance map. qvel: (nv,) measured velocities. perm: (nv,) dof partition.
+    """
+    v = (tmap @ qvel[perm[:9]]).at[:6].set(qvel[:6])
+    return out_jac @ v
+
+
 def passivity_torque(
     red: ReducedModel,
     mbar_rate: jax.Array,
@@ -150,6 +176,7 @@ def closed_loop_residual(
 
 __all__ = [
     "closed_loop_residual",
+    "measured_base_output_rates",
     "passivity_torque",
     "position_data",
     "qpos_rate_fn",

@@ -39,7 +39,12 @@ from bttamp.control._outputs import (
     virtual_outputs,
     yaw_rotation,
 )
-from bttamp.control._passivity import passivity_torque, qpos_rate_fn, reduced_model_rate
+from bttamp.control._passivity import (
+    measured_base_output_rates,
+    passivity_torque,
+    qpos_rate_fn,
+    reduced_model_rate,
+)
 from bttamp.control._reduced import (
     constraint_map,
     dof_partition,
@@ -357,8 +362,7 @@ def make_walking_controller(
                 return jac @ constraint_map(idx, kq, dq, st, perm) @ qd_a
 
             if cfg.passivity_base_rate:  # swing rates: true pelvis twist, rigid swing leg
-                v_rigid = (tmap @ data.qvel[perm[:9]]).at[:6].set(data.qvel[:6])
-                rate_rigid = out.jac @ v_rigid
+                rate_rigid = measured_base_output_rates(out.jac, tmap, data.qvel, perm)
                 de = jnp.where(_TORSO_SLOTS | _STANCE_LEG_SLOT, rate_full, rate_rigid) - dy_d
                 de_q = solve(de)
             extra = output_rate if cfg.passivity_jdot else None

@@ -271,3 +271,72 @@ def test_passivity_law_one_step_mjx(setup):
     finally:
         model.body_invweight0[:] = body_w
         model.dof_invweight0[:] = dof_w
+
+
+def test_swing_output_rates_with_measured_base_twist():
+    """``measured_base_output_rates`` gives the true swing-output rates on the line-contact
+    manifold of eq. 4.10-4.11 (springs rigid, stance ankle free), where the fixed-ankle
+    stance map alone does not.
+
+    The reference is the definition ``d y/dt = J_y qdot`` with qdot drawn from the null
+    space of the loop, spring, rod-spin and 5 line-contact rows (the stance ankle turns).
+    Tolerance: float32 round-off and the loops' residual (``omega x (p1 - p2)``), 1e-3 rad/s
+    on rates of ~1 rad/s; the fixed-ankle rates are off by the ankle rate (> 0.05 here).
+    """
+    from bttamp.control import (
+        cassie_kinematics,
+        constraint_map,
+        measured_base_output_rates,
+        virtual_outputs,
+    )
+    from bttamp.control._reduced import (
+        contact_jacobian,
+        loop_jacobian,
+        rod_spin_jacobian,
+        spring_jacobian,
+    )
+
+    plant = build_model()
+    idx = cassie_indices(plant)
+    perm = jnp.asarray(dof_partition(idx))[STANCE]
+    ankle = int(idx.motor_dof[STANCE, 4])
+
+    @jax.jit
+    def rates(dx, qvel_rng):
+        kin = cassie_kinematics(idx, dx)
+        rows = jnp.concatenate(
+            [
+                loop_jacobian(idx, dx),
+                spring_jacobian(idx),
+                rod_spin_jacobian(idx),
+                contact_jacobian(kin, STANCE),
+            ]
+        )
+        null = jnp.linalg.svd(rows)[2][rows.shape[0] :].T  # rows have full rank
+        qvel = null @ qvel_rng[: null.shape[1]]
+        out = virtual_outputs(idx, kin, dx.qpos, STANCE, jnp.zeros(()))
+        tmap = constraint_map(idx, kin, dx, STANCE, perm)
+        fixed_ankle = out.jac @ (tmap @ qvel[perm[:9]])
+        return (
+            out.jac @ qvel,
+            measured_base_output_rates(out.jac, tmap, qvel, perm),
+            fixed_ankle,
+            qvel,
+        )
+
+    rng = np.random.default_rng(3)
+    swing = slice(4, 9)
+    for _ in range(2):
+        d = mujoco.MjData(plant)
+        mujoco.mj_resetDataKeyframe(plant, d, plant.key(names.HOME_KEY).id)
+        d.ctrl[:] = rng.uniform(-0.3, 0.3, plant.nu) * plant.actuator_ctrlrange[:, 1]
+        mujoco.mj_step(plant, d, nstep=int(rng.integers(100, 300)))
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(plant, d)
+        dx = mjx.put_data(plant, d)
+        z = jnp.asarray(rng.standard_normal(plant.nv), jnp.float32)
+        true, measured, fixed, qvel = (np.asarray(x) for x in rates(dx, z))
+        scale = np.abs(true[swing]).max()
+        assert abs(qvel[ankle]) > 0.05  # the stance ankle turns
+        np.testing.assert_allclose(measured[swing], true[swing], atol=1e-3 * max(scale, 1.0))
+        assert np.abs(fixed[swing] - true[swing]).max() > 0.05
