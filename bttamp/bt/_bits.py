@@ -40,7 +40,7 @@ from bttamp.bt._build import Key, Tree
 from bttamp.bt._status import FAILURE, RUNNING, SUCCESS
 
 I32, U32 = jnp.int32, jnp.uint32
-MAX_NODES = 1024  # W <= 32 words: one 32-bit add carries across all words
+MAX_NODES = 1024
 _CURSOR = (M.SEQUENCE, M.SEQUENCE_WITH_MEMORY, M.FALLBACK)
 _GATED = (M.TIMEOUT, M.RUN_ONCE, M.PRECONDITION)  # decorators that may not tick their child
 
@@ -74,15 +74,23 @@ def _col(a, nb: int):
     return a.reshape(a.shape + (1,) * nb)
 
 
-def _add(a, b):
-    """(W, *batch) uint32 words as one little-endian integer: a + b (carry-lookahead, W <= 32)."""
+def _add(a, b, cross=()):
+    """(W, *batch) uint32 words as one little-endian integer: a + b, where a carry may only
+    cross the word boundaries in ``cross`` (w: from word w into w + 1); elsewhere the words
+    add alone (runs that lie in one word never carry out of it). Ripple carry, word by word."""
     s = a + b
-    lanes = _col(np.arange(a.shape[0], dtype=np.uint32), a.ndim - 1)
-    g = ((s < a).astype(U32) << lanes).sum(0, dtype=U32)  # words that carry out
-    p = ((s == np.uint32(0xFFFFFFFF)).astype(U32) << lanes).sum(0, dtype=U32)  # pass one on
-    x = g | p
-    carry_in = (x + g) ^ x ^ g  # binary addition of the carry chain itself
-    return s + ((carry_in[None] >> lanes) & 1)
+    if not cross:
+        return s
+    rows, c = [], None
+    for w in range(s.shape[0]):
+        sw, aw = s[w], a[w]
+        ovf = sw < aw
+        if c is not None:
+            ovf = ovf | ((c == 1) & (sw == np.uint32(0xFFFFFFFF)))
+            sw = sw + c
+        rows.append(sw)
+        c = ovf.astype(U32) if w in cross else None
+    return jnp.stack(rows)
 
 
 def _shl1(x):
@@ -137,32 +145,53 @@ class BitTick:
         if engine.num_nodes != n:
             raise ValueError(f"static=True: num_nodes must be the tree's {n} nodes")
         self.tree, self.n, self.engine = tree, n, engine
-        self.w = (n + 31) // 32
         table = engine.tables[0]
         self.param = np.asarray(table.param[:n])
         nodes = tree.nodes
-        pos, counter = [0] * n, [0]
+        pos, low, counter = [0] * n, [0] * n, [0]
 
-        def post(i):
+        def post(i, aligned):
+            # A subtree of <= 32 nodes starts a new word if it would straddle one, so its
+            # run (and every run inside it) lies in one word: the level's carries, shifts
+            # and smears are then plain per-word ops (crossing runs get the general ones).
+            if not aligned and nodes[i].size <= 32:
+                if counter[0] % 32 + nodes[i].size > 32:
+                    counter[0] += -counter[0] % 32
+                aligned = True
+            low[i] = counter[0]
             for c in nodes[i].children:
-                post(c)
+                post(c, aligned)
             pos[i] = counter[0]
             counter[0] += 1
 
-        post(0)
+        post(0, False)
         self.pos = np.array(pos, np.int32)
+        self.low = np.array(low, np.int32)  # a node's run (subtree, padding bits included)
+        self.w = (counter[0] + 31) // 32
         self.depth = max(x.depth for x in nodes)
         self._levels()
         self._groups(table)
         self._node_arrays()
 
     # ------------------------------------------------------------------ constants
-    def _mask(self, idx) -> np.ndarray:
+    def _bits(self, positions) -> np.ndarray:
+        """(W,) uint32 words with the given bit positions set."""
         bits = np.zeros(self.w * 32, np.uint64)
-        bits[self.pos[np.asarray(list(idx), np.int64)]] = 1
+        bits[np.asarray(list(positions), np.int64)] = 1
         return (
             (bits.reshape(self.w, 32) << np.arange(32, dtype=np.uint64)).sum(-1).astype(np.uint32)
         )
+
+    def _mask(self, idx) -> np.ndarray:
+        """(W,) uint32 words with the bits of nodes ``idx`` set."""
+        return self._bits(self.pos[np.asarray(list(idx), np.int64)])
+
+    def _run(self, xs) -> np.ndarray:
+        """The runs of nodes ``xs``: the bits below each node down to its subtree's first."""
+        return self._bits([p for x in xs for p in range(self.low[x], self.pos[x])])
+
+    def _crossing(self, x) -> bool:
+        return self.low[x] // 32 != self.pos[x] // 32
 
     def _levels(self):
         nodes = self.tree.nodes
@@ -185,9 +214,10 @@ class BitTick:
             scan = lv["seq"] + lv["fb"]
             multi = scan + lv["par"]
             dec = {k: v for (dd, k), v in kinds.items() if dd == d and isinstance(k, int)}
-            sub = [i for x in multi for i in range(x + 1, x + nodes[x].size)]
             ch = lambda xs: [c for x in xs for c in nodes[x].children]
-            inner = self._mask(sub)
+            local = [x for x in multi if not self._crossing(x)]
+            # word boundaries w -> w + 1 that a carry of this level's scan runs may cross
+            cross = sorted({w for x in scan for w in range(self.low[x] // 32, self.pos[x] // 32)})
             level = dict(
                 d=d,
                 any_scan=bool(scan),
@@ -199,36 +229,37 @@ class BitTick:
                 CH_fb=self._mask(ch(lv["fb"])),
                 CH_scan=self._mask(ch(scan)),
                 CH_par=self._mask(ch(lv["par"])),
-                GAP_scan=self._mask([i for x in scan for i in range(x + 1, x + nodes[x].size)])
-                & ~self._mask(ch(scan)),
-                INNER_scan=self._mask([i for x in scan for i in range(x + 1, x + nodes[x].size)]),
-                INNER=inner,
+                GAP_scan=self._run(scan) & ~self._mask(ch(scan)),
+                INNER_scan=self._run(scan),
+                INNER=self._run(multi),
                 P_multi=self._mask(multi),
+                P_local=self._mask(local),
+                cross=cross,
+                wide=[  # (word, bit, run) of the parents whose run crosses words
+                    (int(self.pos[x] // 32), int(self.pos[x] % 32), self._run([x]))
+                    for x in multi
+                    if self._crossing(x)
+                ],
                 par=np.array(lv["par"], np.int32),
                 par_ch=np.stack([self._mask(nodes[x].children) for x in lv["par"]])
                 if lv["par"]
                 else None,
                 dec={k: self._mask(v) for k, v in dec.items()},
+                # a decorator at bit 0 has its child in the word below
+                dec_cross=any(self.pos[i] % 32 == 0 for v in dec.values() for i in v),
                 P_dec=self._mask([i for v in dec.values() for i in v]),
                 P_gated=self._mask([i for k, v in dec.items() if k in _GATED for i in v]),
-                smear=self._smear_guards(multi),
+                smear=self._smear_guards(local),
             )
             self.levels.append(level)
 
-    def _smear_guards(self, multi) -> list[tuple[int, np.ndarray]]:
-        """(k, G): positions p whose p + k lies in the same subtree run as p (for a smear down)."""
-        nodes = self.tree.nodes
-        longest = max([1] + [nodes[x].size for x in multi])
+    def _smear_guards(self, local) -> list[tuple[int, np.ndarray]]:
+        """(k, G): bits p whose p + k lies in the same (one-word) run as p, for a smear down."""
+        longest = max([1] + [int(self.pos[x] - self.low[x] + 1) for x in local])
         out, k = [], 1
         while k < longest:
-            keep = []
-            for x in multi:
-                top, low = self.pos[x], self.pos[x] - nodes[x].size + 1
-                keep.extend(range(low, top - k + 1))
-            bits = np.zeros(self.w * 32, np.uint64)
-            bits[np.array(keep, np.int64)] = 1
-            g = (bits.reshape(self.w, 32) << np.arange(32, dtype=np.uint64)).sum(-1)
-            out.append((k, g.astype(np.uint32)))
+            keep = [p for x in local for p in range(self.low[x], self.pos[x] - k + 1)]
+            out.append((k, self._bits(keep)))
             k *= 2
         return out
 
@@ -283,12 +314,15 @@ class BitTick:
 
     # ------------------------------------------------------------------ packing
     def pack(self, values, idx) -> jax.Array:
-        """(W, *batch) words with bit pos[idx[j]] = values[j] (bool (m, *batch) or m rows).
+        """(*lead, W, *batch) words with bit pos[idx[j]] = values[..., j, :] (bool
+        (*lead, m, *batch), or a list of m rows).
 
         Rows are shifted to their bit, gathered into (words with bits, 32) and summed over
-        the 32: a few ops whatever m, all along the batch."""
+        the 32: a few ops whatever m, all along the batch; a leading axis packs several
+        planes of the same nodes in one pass over their rows."""
         if isinstance(values, list | tuple):
             values = jnp.stack([jnp.broadcast_to(v, self.bs) for v in values])
+        ax = values.ndim - 1 - self.nb  # the row axis
         p = self.pos[np.asarray(idx, np.int64)]
         v = values.astype(U32) << _col((p % 32).astype(np.uint32), self.nb)
         used = np.unique(p // 32)  # words with bits: each a sum of its (<= 32) rows
@@ -296,16 +330,22 @@ class BitTick:
         for r, w in enumerate(used):
             rows = np.nonzero(p // 32 == w)[0]
             table[r, : len(rows)] = rows
-        v = jnp.concatenate([v, jnp.zeros((1, *self.bs), U32)])[table].sum(1, dtype=U32)
+        zero = jnp.zeros_like(jax.lax.slice_in_dim(v, 0, 1, axis=ax))
+        v = jnp.take(jnp.concatenate([v, zero], ax), table, axis=ax)  # (*lead, used, 32, *b)
+        for h in (16, 8, 4, 2, 1):  # OR of halves (elementwise; a reduce here is 1.5x slower)
+            lo = jax.lax.slice_in_dim(v, 0, h, axis=ax + 1)
+            v = lo | jax.lax.slice_in_dim(v, h, 2 * h, axis=ax + 1)
+        v = jax.lax.squeeze(v, (ax + 1,))
+        blank = lambda k: jnp.zeros(v.shape[:ax] + (k,) + v.shape[ax + 1 :], U32)
         parts, at = [], 0
         for r, w in enumerate(used):
             if w > at:
-                parts.append(jnp.zeros((w - at, *self.bs), U32))
-            parts.append(v[r : r + 1])
+                parts.append(blank(w - at))
+            parts.append(jax.lax.slice_in_dim(v, r, r + 1, axis=ax))
             at = w + 1
         if at < self.w:
-            parts.append(jnp.zeros((self.w - at, *self.bs), U32))
-        return jnp.concatenate(parts) if len(parts) > 1 else parts[0]
+            parts.append(blank(self.w - at))
+        return jnp.concatenate(parts, ax) if len(parts) > 1 else parts[0]
 
     def unpack(self, words, idx=None) -> jax.Array:
         """bool (m, *batch) bits of nodes ``idx`` (default: all, in node order)."""
@@ -369,13 +409,23 @@ class BitTick:
                 test.update({int(i): x[j] for j, i in enumerate(idx)})
                 continue
             valid = (x == RUNNING) | (x == SUCCESS) | (x == FAILURE)
-            cond_r = (x == RUNNING) & (nodes[idx[0]].kind == M.CONDITION)
-            x = jnp.where(valid & ~cond_r, x, FAILURE)
-            # Status codes R=01, S=10, F=11: two packed bits give the three planes.
-            b0, b1 = self.pack((x & 1) == 1, idx), self.pack((x & 2) == 2, idx)
+            is_cond = nodes[idx[0]].kind == M.CONDITION
+            # Status codes R=01, S=10, F=11: two packed bits give the three planes; error
+            # bits, if ticked: an invalid status; a condition returned RUNNING (both are
+            # taken as FAILURE).
+            x = jnp.where(valid, x, FAILURE | 8)
+            if is_cond:
+                x = jnp.where(x == RUNNING, FAILURE | 4, x)
+            # One byte per leaf, materialized: packing would otherwise re-run the leaves
+            # inside its reduction, once per plane and bit (measured 2x slower).
+            x = _barrier(x.astype(jnp.uint8))
+            rows = [(x & 1) == 1, (x & 2) == 2, (x & 8) == 8] + ([(x & 4) == 4] if is_cond else [])
+            planes = [self.pack(r, idx) for r in rows]  # one stacked pack: 1.3x slower
+            b0, b1 = planes[0], planes[1]
             R, S, F = R | (b0 & ~b1), S | (b1 & ~b0), F | (b0 & b1)
-            # Error bits, if ticked: a condition returned RUNNING; an invalid status.
-            bad_c, bad_s = bad_c | self.pack(cond_r, idx), bad_s | self.pack(~valid, idx)
+            bad_s = bad_s | planes[2]
+            if is_cond:
+                bad_c = bad_c | planes[3]
         bad = (bad_c, bad_s)
         mem = state.mem
         # Start bits H: cursor child of memory composites, first child of reactive ones.
@@ -418,14 +468,14 @@ class BitTick:
         for L in self.levels:  # deepest first
             if L["any_scan"]:
                 go_on = (S & k_(L["CH_seq"])) | (F & k_(L["CH_fb"])) | k_(L["GAP_scan"])
-                total = _add(go_on, H & k_(L["CH_scan"]))
+                total = _add(go_on, H & k_(L["CH_scan"]), L["cross"])
                 first = total & ~go_on
                 changed[L["d"]] = (total ^ go_on) & k_(L["CH_scan"])
                 stop = first & k_(L["CH_scan"])
                 inner, P = k_(L["INNER_scan"]), k_(L["P_scan"])
-                stop_r = _add(stop & R, inner) & P
+                stop_r = _add(stop & R, inner, L["cross"]) & P
                 x = stop & ((F & k_(L["CH_seq"])) | (S & k_(L["CH_fb"])))
-                stop_x = _add(x, inner) & P
+                stop_x = _add(x, inner, L["cross"]) & P
                 all_on = first & P
                 R = R | (stop_r & ~all_on)
                 S = S | (all_on & k_(L["P_seq"])) | (stop_x & k_(L["P_fb"]))
@@ -440,7 +490,8 @@ class BitTick:
                 S = S | self.pack(succ, L["par"])
                 F = F | self.pack(fail, L["par"])
             if L["dec"]:
-                cR, cS, cF = _shl1(R), _shl1(S), _shl1(F)
+                sh = _shl1 if L["dec_cross"] else (lambda x: x << 1)
+                cR, cS, cF = sh(R), sh(S), sh(F)
                 for kind, mask in L["dec"].items():
                     P = k_(mask)
                     r, s_, f_ = self._decorate(kind, cR, cS, cF, DONE)
@@ -458,7 +509,7 @@ class BitTick:
         over the words its subtree spans only (the root's span all W, deeper ones few)."""
         out = []
         for x, mask in zip(L["par"], L["par_ch"], strict=True):
-            a = (self.pos[x] - self.tree.nodes[x].size + 1) // 32
+            a = self.low[x] // 32
             b = self.pos[x] // 32 + 1
             words = plane[a:b] & self.const(mask[a:b])
             out.append(jax.lax.population_count(words).sum(0))
@@ -500,19 +551,25 @@ class BitTick:
                 add_live = under_live & kids
             if L["dec"]:
                 dec = k_(L["P_dec"])
-                add = add | _shr(ticked & dec & (go | k_(~L["P_gated"])), 1)
-                add_live = add_live | _shr(live & dec, 1)
+                sh = (lambda x: _shr(x, 1)) if L["dec_cross"] else (lambda x: x >> 1)
+                add = add | sh(ticked & dec & (go | k_(~L["P_gated"])))
+                add_live = add_live | sh(live & dec)
             ticked = ticked | add
             live = live | (add_live & add & R)
             ticked, live = _barrier((ticked, live))
         return ticked, live
 
     def _smear(self, m, L):
-        """Each parent's bit copied down its subtree (below it in post-order)."""
+        """Each parent's bit copied down its subtree (below it in post-order): shifts inside
+        the words for one-word runs, a word-wide broadcast of the bit for the others."""
         axis = m.ndim - 1 - self.nb  # the word axis (after a leading stack axis)
+        out = m & self.const(L["P_local"])
         for k, guard in L["smear"]:
-            m = m | (_shr(m, k, axis) & self.const(guard))
-        return m & self.const(L["INNER"])
+            out = out | ((out >> k) & self.const(guard))
+        for w, b, run in L["wide"]:
+            bit = (jax.lax.index_in_dim(m, w, axis, keepdims=True) >> b) & 1
+            out = out | ((0 - bit) & self.const(run))  # 0 - 1 = all ones
+        return out & self.const(L["INNER"])
 
     def _finish(self, state, bb, time, planes, ticked, live_bits, bad, writes):
         """Statuses, errors, live, halted, memory and start times as (N, *batch) arrays."""
