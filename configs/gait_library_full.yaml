@@ -1,7 +1,11 @@
 # Thesis §3.5: gait library of OWS motion primitives (crossed-leg and wide-step candidates from
 # T_SE, eq. 3.5 with self-collision), every feasible one re-checked with C MuJoCo. This
-# file is the thesis set (729 crossed + 6 wide): ~4.4 CPU s per candidate measured, i.e. ~27 min
-# on 2 idle cores, hours on a loaded machine; resumable: rerun the same command.
+# file is the thesis set (729 crossed + 6 wide): ~4.3 CPU s per candidate measured (session 2;
+# session 3 sample of 20 at load 12-18: 4.1 CPU s), i.e. ~26 min on 2 idle cores, hours on a
+# loaded machine; resumable: rerun the same command (a new run=NAME with the sweep/ folder of
+# an old run copied in re-exports its table without solving). The exported table follows the
+# MuJoCo re-check; track_results=PATH (from benchmarks/trajopt_track.py on a GPU) adds the
+# MJX tracking stage.
 experiment: gait_library
 run: full
 crossed_limit: -1

@@ -21,6 +21,16 @@ it passed (``table_feasible_entries``); ``to_feasibility.npz["solver_feasible"]`
 ``table_feasible_entries_solver`` keep the solver's verdict alone. Without ``verify`` the table
 is the solver's verdict (``table_source``).
 
+Second refinement stage (issue 12, Deliver 4): ``track_inputs`` writes ``track_inputs.npz``
+(the re-checked primitives' full-model start states, foot targets, durations and end
+keyframes; C MuJoCo, seconds); the batched MJX tracking (``bttamp.trajopt._tracking``, its
+docstring defines "track") runs in-process with ``track`` or, on a GPU node without casadi,
+as ``benchmarks/trajopt_track.py`` whose ``track_results.npz`` a rerun merges with
+``track_results=PATH``. With a tracking result the exported ``feasible`` table keeps only
+tracked transitions (``table_source`` "tracking"; ``recheck_feasible`` keeps the previous
+stage) and the metrics count the survivors of each stage: ``crossed_feasible`` +
+``wide_feasible`` (solver), ``check_passed`` (re-check), ``tracked``.
+
 Time: ``cpu_time_per_candidate_s`` is the mean of the per-candidate worker CPU times recorded
 in the chunk files (initial guess and every IPOPT attempt; a resumed run's chunks from earlier
 invocations included; NaN-free mean over the chunks that recorded it), ``cpu_time_s`` /

@@ -10,12 +10,13 @@ cannot track are removed.
    model (``to_full_state``: free-joint quaternion and body-frame angular velocity, springs
    at rest, the passive rod / crank / plantar-rod coordinates and rates solved from the four
    ``connect`` equalities with C MuJoCo).
-2. **Follow**: ``bttamp.control.make_walking_controller`` (public API only) runs with its
-   footstep planner frozen from phase 0 (``WalkingConfig.freeze_phase = 0``), so its swing
-   foot aims at the primitive's foot placement (``target``: the capsule centre of the
-   landing foot at the primitive's touch-down), the first step lasts the primitive's
-   domain-1 duration T0 and the next one its domain-2 duration T1; the heading command is 0
-   and the velocity command the end keyframe's.
+2. **Follow**: ``bttamp.control.make_walking_controller`` (public API only). Until the
+   first touch-down its footstep planner is frozen from phase 0 (``WalkingConfig.
+   freeze_phase = 0``), so the swing foot w aims at the primitive's foot placement
+   (``target``: the capsule centre of the landing foot at the primitive's touch-down) over
+   the primitive's domain-1 duration T0; after it, the unmodified controller (ALIP footstep)
+   lifts s for the next step, of period 2 T1 (domain 2 ends at the apex, about half of that
+   step). Heading command 0, velocity command the end keyframe's.
 3. **Verdict** (``track_verdict``) at the primitive's end time T0 + T1: not fallen (the
    environment's health flags) and finite, exactly one touch-down so far with the swing foot
    now in stance, the touch-down point within ``foot_tol`` of the target (horizontal), and
@@ -231,7 +232,7 @@ def track_verdict(end: dict, inputs: dict, config: TrackConfig | None = None) ->
     Args:
       end: arrays at each primitive's end time, leading axis k: ``fallen`` (bool, sticky),
         ``ok`` (bool: finite, not frozen), ``step_count`` (int), ``stance`` (0/1),
-        ``td_pos`` (k, 3) m last touch-down point, ``com`` (k, 3) m, ``com_vel`` (k, 3) m/s,
+        ``td_pos`` (k, 3) m first touch-down point, ``com`` (k, 3) m, ``com_vel`` (k, 3) m/s,
         ``stance_foot`` (k, 3) m capsule centre of the stance foot.
       inputs: ``tracking_inputs`` (``stance``, ``target``, ``end_pos``, ``end_vel``).
 
@@ -264,13 +265,20 @@ def track_verdict(end: dict, inputs: dict, config: TrackConfig | None = None) ->
 # ------------------------------------------------------------------ MJX stage
 def track_primitives(inputs: dict, env=None, walking=None, batch: int = 0) -> dict:
     """Tracks every primitive of ``inputs`` in batched MJX; returns the ``end`` dict of
-    ``track_verdict`` (numpy, leading axis k) plus ``time`` (k,) s of each end record.
+    ``track_verdict`` (numpy, leading axis k; ``td_pos`` is the *first* touch-down point, NaN
+    if none) plus ``time`` (k,) s of each end record and ``last_td`` (k, 3) m, the latest.
+
+    Two controllers of ``bttamp.control.make_walking_controller`` share the state: until the
+    first touch-down, one with its footstep frozen (``freeze_phase = 0``) whose target and
+    first-step duration are the primitive's (swing foot w to the foot placement in T0); after
+    it, the unmodified one (ALIP footstep for the next swing of s, commanded the end
+    keyframe's velocity). Both use ``step_period = 2 T1``: domain 2 ends at the apex, about
+    half of the next step, so s is mid-swing at the end time T0 + T1.
 
     Args:
       inputs: ``tracking_inputs`` (e.g. loaded from its npz).
       env: a ``bttamp.sim.CassieEnv`` (default: its default config, 2 kHz control).
-      walking: base ``bttamp.control.WalkingConfig`` (default: PD law); ``freeze_phase`` is
-        set to 0 and ``step_period`` to each primitive's T1 here.
+      walking: base ``bttamp.control.WalkingConfig`` (default: PD law).
       batch: primitives per vmapped call (0: all at once).
     """
     import jax
@@ -287,47 +295,55 @@ def track_primitives(inputs: dict, env=None, walking=None, batch: int = 0) -> di
 
     env = CassieEnv() if env is None else env
     base = WalkingConfig() if walking is None else walking
-    base = dataclasses.replace(base, freeze_phase=0.0)
     dt = env.dt
     k = len(inputs["row"])
     T = np.asarray(inputs["durations"], float)
     n_ticks = int(np.ceil(T.sum(axis=1).max() / dt)) + 1
     end_tick = np.round(T.sum(axis=1) / dt).astype(np.int32)
     state0 = env.reset(jax.random.PRNGKey(0))
-    probe = make_walking_controller(env.mj_model, env.sys, base, dt)
-    idx = probe.indices
+    idx = make_walking_controller(env.mj_model, env.sys, base, dt).indices
 
     def one(qpos, qvel, stance, target, durations, end_vel, end_tick):
-        cfg = dataclasses.replace(base, step_period=durations[1])
-        ctrl = make_walking_controller(env.mj_model, env.sys, cfg, dt)
+        cfg = dataclasses.replace(base, step_period=2.0 * durations[1])
+        follow = make_walking_controller(
+            env.mj_model, env.sys, dataclasses.replace(cfg, freeze_phase=0.0), dt
+        )
+        free = make_walking_controller(env.mj_model, env.sys, cfg, dt)
         data = mjx.forward(env.sys, state0.pipeline_state.data.replace(qpos=qpos, qvel=qvel))
         sim = state0.pipeline_state.replace(data=data)
-        ws = ctrl.init(data, 0)._replace(stance=stance, duration=durations[0], target=target)
+        ws = follow.init(data, 0)._replace(stance=stance, duration=durations[0], target=target)
         kin = cassie_kinematics(idx, data)
         ws = ws._replace(swing_start=kin.foot_pos[1 - stance])
         cmd = WalkCommand(velocity=end_vel.astype(jnp.float32), heading=jnp.zeros(()))
         st = state0.replace(pipeline_state=sim)
 
-        def record(st, ws):
+        def record(st, ws, first_td):
             d = st.pipeline_state.data
             kin = cassie_kinematics(idx, d)
             return dict(
                 fallen=st.pipeline_state.health.fallen, ok=~st.pipeline_state.health.frozen,
-                step_count=ws.step_count, stance=ws.stance, td_pos=ws.td_pos, com=kin.com,
+                step_count=ws.step_count, stance=ws.stance, td_pos=first_td, com=kin.com,
                 com_vel=kin.com_vel, stance_foot=kin.foot_pos[ws.stance],
-                time=st.pipeline_state.time,
+                time=st.pipeline_state.time, last_td=ws.td_pos,
             )  # fmt: skip
 
         def tick(carry, t):
-            st, ws, rec = carry
-            u, ws = ctrl.step(ws, st.pipeline_state.data, cmd)
+            st, ws, first_td, rec = carry
+            d = st.pipeline_state.data
+            u1, ws1 = follow.step(ws, d, cmd)
+            u2, ws2 = free.step(ws, d, cmd)
+            before = ws.step_count == 0
+            u = jnp.where(before, u1, u2)
+            ws = jax.tree.map(lambda a, b: jnp.where(before, a, b), ws1, ws2)
+            first_td = jnp.where(before & (ws.step_count == 1), ws.td_pos, first_td)
             st = env.step(st, u)
-            now = record(st, ws)
+            now = record(st, ws, first_td)
             rec = jax.tree.map(lambda a, b: jnp.where(t + 1 == end_tick, a, b), now, rec)
-            return (st, ws, rec), None
+            return (st, ws, first_td, rec), None
 
-        rec0 = record(st, ws)
-        (st, ws, rec), _ = jax.lax.scan(tick, (st, ws, rec0), jnp.arange(n_ticks))
+        nan3 = jnp.full(3, jnp.nan, jnp.float32)
+        rec0 = record(st, ws, nan3)
+        (_, _, first_td, rec), _ = jax.lax.scan(tick, (st, ws, nan3, rec0), jnp.arange(n_ticks))
         return rec
 
     run = jax.jit(jax.vmap(one))
@@ -339,10 +355,8 @@ def track_primitives(inputs: dict, env=None, walking=None, batch: int = 0) -> di
     parts = []
     for s in range(0, k, size):
         sl = [a[s : s + size] for a in args]
-        if sl[0].shape[0] < size:  # pad the last batch (one compile)
-            pad = size - sl[0].shape[0]
-            sl = [jnp.concatenate([a, jnp.repeat(a[-1:], pad, 0)]) for a in sl]
-            parts.append(jax.tree.map(lambda x, n=size - pad: np.asarray(x)[:n], run(*sl)))
-        else:
-            parts.append(jax.tree.map(np.asarray, run(*sl)))
+        n = sl[0].shape[0]
+        if n < size:  # pad the last batch (one compile)
+            sl = [jnp.concatenate([a, jnp.repeat(a[-1:], size - n, 0)]) for a in sl]
+        parts.append(jax.tree.map(lambda x, n=n: np.asarray(x)[:n], run(*sl)))
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
