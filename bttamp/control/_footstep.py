@@ -19,6 +19,7 @@ from bttamp.templates import (
     RIGHT,
     alip_propagate,
     foot_placement,
+    foot_placement_vz,
     lateral_momentum_desired,
     momentum_aligned,
     sagittal_momentum_desired,
@@ -69,6 +70,7 @@ def alip_footstep(
     mass: float,
     height: float,
     mean_speed: bool = True,
+    v_z: jax.Array | None = None,
 ) -> jax.Array:
     """Next footstep relative to the current stance contact point, heading frame (eq. 4.2-4.6).
 
@@ -83,14 +85,18 @@ def alip_footstep(
       v_des: (2,) commanded velocity (x, y) in the heading frame, m/s.
       next_stance_sign: +1 when the next stance foot is the right one, -1 for the left.
       period: step duration T, s. width: step width W, m. mass: kg. height: ALIP h, m.
+      v_z: CoM vertical velocity, m/s, standing in for v_z(T_k^-): when given, the momentum
+        transfer of eq. 4.7 and the placement of eq. 4.8 (both axes) replace eq. 4.3/4.5.
 
     Returns:
       (2,) footstep (x, y) relative to the current stance contact point, m.
     """
     x_end, l_end = alip_propagate(com_rel, momentum_aligned(ang), t_left, mass, height)
     l_des = alip_desired_momentum(v_des, next_stance_sign, period, width, mass, height, mean_speed)
-    # stance -> foot = (stance -> CoM at the switch) + (CoM -> foot), eq. 4.5.
-    return x_end + foot_placement(l_end, l_des, period, mass, height)
+    # stance -> foot = (stance -> CoM at the switch) + (CoM -> foot), eq. 4.5 (4.8 with v_z).
+    if v_z is None:
+        return x_end + foot_placement(l_end, l_des, period, mass, height)
+    return x_end + foot_placement_vz(l_end, l_des, period, v_z, x_end, mass, height)
 
 
 def heuristic_footstep(

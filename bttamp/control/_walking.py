@@ -65,7 +65,10 @@ class WalkingConfig:
 
     law: Literal["pd", "passivity"] = "pd"
     footstep: Literal["alip", "heuristic"] = "alip"
-    step_period: float = 0.35  # T, s
+    step_period: float = 0.35  # T at zero commanded speed, s
+    # Not in the thesis: T = step_period + step_period_slope |v_x command| (clipped to
+    # [0.25, 0.5] s), the duration of each new step and the ALIP's T for the next one.
+    step_period_slope: float = 0.0  # s per m/s
     step_width: float = 0.26  # W, lateral foot distance, m
     first_step_fraction: float = 0.5  # the first step (from standing) lasts this many T
     com_height: float = 0.85  # ALIP h, m
@@ -89,6 +92,9 @@ class WalkingConfig:
     kp: tuple[float, ...] = (1400.0, 300.0, 700.0, 1500.0, 2600.0, 320.0, 2200.0, 1200.0, 80.0)
     kd: tuple[float, ...] = (90.0, 25.0, 45.0, 100.0, 80.0, 10.0, 70.0, 40.0, 1.6)
     alip_mean_speed: bool = True  # ALIP targets the step-average speed (else end-of-step)
+    # Weight of the CoM vertical velocity in the eq. 4.7-4.8 footstep (0: eq. 4.3/4.5; 1: eq.
+    # 4.8 with the current v_z standing in for v_z(T_k^-)).
+    alip_vz: float = 0.0
     speed_integral_gain: float = 0.5  # 1/s, integral of the heading-frame CoM speed error
     speed_integral_limit: float = 0.3  # m/s, clip of that integral (added to the command)
     ik_damping: float = 1e-6  # Tikhonov term of the output-to-joint map
@@ -101,6 +107,10 @@ class WalkingConfig:
     # turns at about v/h (1.7 rad/s at 1.5 m/s), which the fixed-ankle map reads as pelvis
     # pitch rate, biasing de of the swing leg pitch and braking the swing (see _passivity).
     passivity_base_rate: bool = True
+    # Passivity law gains (eq. 4.17 k_P,pc, k_D,pc; eq. 3.8 order); None: kp / kd above.
+    passivity_kp: tuple[float, ...] | None = None
+    passivity_kd: tuple[float, ...] | None = None
+    pd_feedforward: float = 0.0  # PD law: scale of the Mbar qdd_r feedforward (not eq. 3.10)
 
     def __post_init__(self):
         if self.law not in ("pd", "passivity"):
@@ -109,8 +119,8 @@ class WalkingConfig:
             raise ValueError(
                 f"WalkingConfig.footstep must be 'alip' or 'heuristic', got {self.footstep!r}"
             )
-        for key in ("kp", "kd"):
-            if len(getattr(self, key)) != 9:
+        for key in ("kp", "kd", "passivity_kp", "passivity_kd"):
+            if getattr(self, key) is not None and len(getattr(self, key)) != 9:
                 raise ValueError(f"WalkingConfig.{key} needs 9 gains (eq. 3.8 order)")
         for key in ("step_period", "com_height", "hip_height"):
             value = getattr(self, key)
@@ -181,6 +191,8 @@ def make_walking_controller(
     idx = cassie_indices(model)
     perms = jnp.asarray(dof_partition(idx))
     kp, kd = jnp.asarray(config.kp), jnp.asarray(config.kd)
+    kp_pc = kp if config.passivity_kp is None else jnp.asarray(config.passivity_kp)
+    kd_pc = kd if config.passivity_kd is None else jnp.asarray(config.passivity_kd)
     gear = jnp.asarray(idx.gear)
     lo, hi = jnp.asarray(idx.ctrl_range[:, 0]), jnp.asarray(idx.ctrl_range[:, 1])
     body_mass = jnp.asarray(model.body_mass)
@@ -208,7 +220,11 @@ def make_walking_controller(
             v_int=jnp.zeros(2),
         )
 
-    def switch(state: WalkingState, kin: CassieKinematics) -> WalkingState:
+    def period(command: WalkCommand) -> jax.Array:
+        t = cfg.step_period + cfg.step_period_slope * jnp.abs(command.velocity[0])
+        return jnp.clip(t, 0.25, 0.5)
+
+    def switch(state: WalkingState, kin: CassieKinematics, command: WalkCommand):
         contact = foot_in_contact(idx, kin, cfg.contact_height)
         s = state.t_step / state.duration
         sw = 1 - state.stance
@@ -217,7 +233,7 @@ def make_walking_controller(
             time=state.time,
             stance=jnp.where(done, sw, state.stance),
             t_step=jnp.where(done, 0.0, state.t_step),
-            duration=jnp.where(done, cfg.step_period, state.duration),
+            duration=jnp.where(done, period(command), state.duration),
             step_count=state.step_count + done,
             swing_start=jnp.where(done, kin.foot_pos[state.stance], state.swing_start),
             target=state.target,
@@ -249,11 +265,12 @@ def make_walking_controller(
                 t_left,
                 v_cmd,
                 next_sign,
-                cfg.step_period,
+                period(command),
                 cfg.step_width,
                 idx.mass,
                 cfg.com_height,
                 cfg.alip_mean_speed,
+                cfg.alip_vz * kin.com_vel[2],
             )
         else:
             step = heuristic_footstep(
@@ -262,7 +279,7 @@ def make_walking_controller(
                 t_left,
                 v_cmd,
                 next_sign,
-                cfg.step_period,
+                period(command),
                 cfg.step_width,
                 cfg.heuristic_gain,
             )
@@ -323,7 +340,7 @@ def make_walking_controller(
 
     def step(state: WalkingState, data: mjx.Data, command: WalkCommand):
         kin = cassie_kinematics(idx, data)
-        state = switch(state, kin)
+        state = switch(state, kin, command)
         st = state.stance
         perm = perms[st]
         s = state.t_step / state.duration
@@ -351,6 +368,9 @@ def make_walking_controller(
                 idx, kin, data, mass_matrix, st, perm, body_mass, flat=True, ankle_locked=True
             )
             tau = -kp * e_q - kd * de_q + red.gbar_static  # eq. 3.10 + gravity
+            # Not in eq. 3.10: optional feedforward Mbar qdd_r of the output accelerations
+            # (the swing curve's), through the same output-to-joint map.
+            tau = tau + cfg.pd_feedforward * (red.mbar @ solve(ddy_d))
         else:
             # Line-contact stance foot, free stance ankle (eq. 4.10-4.15), and d Mbar/dt
             # along qdot for Cbar = 1/2 d Mbar/dt (bttamp.control._passivity).
@@ -371,7 +391,7 @@ def make_walking_controller(
             )
             # qdd_r from ydd_d = J_y qdd_a + Jdot_y qdot_a (without passivity_jdot: J_y qdd_a).
             qdd_r = solve(ddy_d - jdot_qd) if cfg.passivity_jdot else solve(ddy_d)
-            tau = passivity_torque(red, mbar_rate, qdd_r, e_q, de_q, kp, kd)  # eq. 4.17
+            tau = passivity_torque(red, mbar_rate, qdd_r, e_q, de_q, kp_pc, kd_pc)  # eq. 4.17
         acts = controlled_actuators(idx, st)
         raw = jnp.zeros(model.nu).at[acts].set(tau / gear[acts])
         ctrl = jnp.clip(raw, lo, hi)
