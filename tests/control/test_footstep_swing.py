@@ -91,3 +91,30 @@ def test_swing_reference_lifts_and_lands_on_target():
         )
         < 0.09 + 1e-5
     )
+
+
+@pytest.mark.parametrize("v_z", [-0.2, 0.15])
+def test_alip_footstep_vz_lands_the_next_step_on_the_desired_momentum(v_z):
+    """Eq. 4.7-4.8: with the vertical-velocity transfer of eq. 4.7 at the switch, the LIP
+    flow of the next step (eq. 4.4) ends at the desired momentum; v_z = 0 is eq. 4.5."""
+    from bttamp.control import alip_desired_momentum
+
+    rel, ang = jnp.array([0.05, -0.08]), jnp.array([-3.0, 15.0])  # (L^x, L^y)
+    t_left, nxt, v_des = 0.2, 1.0, jnp.array([0.8, 0.1])
+    plain = alip_footstep(rel, ang, t_left, v_des, nxt, T, W, M, H)
+    np.testing.assert_allclose(
+        alip_footstep(rel, ang, t_left, v_des, nxt, T, W, M, H, v_z=0.0), plain, atol=1e-6
+    )
+    step = np.asarray(alip_footstep(rel, ang, t_left, v_des, nxt, T, W, M, H, v_z=v_z))
+    # Independent closed forms: flow to the switch, transfer about the new foot, flow T.
+    w = np.sqrt(9.81 / H)
+    lt = np.array([ang[1], -ang[0]])  # per-axis momenta (L^y, -L^x)
+    c, s = np.cosh(w * t_left), np.sinh(w * t_left)
+    x_sw = c * np.asarray(rel) + s * lt / (M * H * w)
+    l_sw = M * H * w * s * np.asarray(rel) + c * lt
+    l_plus = l_sw + M * v_z * step  # eq. 4.7 (new foot minus old foot)
+    x_plus = x_sw - step  # CoM about the new foot
+    l_end = M * H * w * np.sinh(w * T) * x_plus + np.cosh(w * T) * l_plus  # eq. 4.4
+    want = alip_desired_momentum(v_des, nxt, T, W, M, H)
+    np.testing.assert_allclose(l_end, want, rtol=1e-4, atol=1e-3)
+    assert np.abs(step - np.asarray(plain)).max() > 1e-3  # v_z moves the footstep
