@@ -75,6 +75,10 @@ LOCK_CODES = {LockType.NULL: 0, LockType.PUSH: 1, LockType.TWIST: 2, LockType.SC
 MAX_MISSES = 16
 SCRATCH = 32
 _F32 = jnp.float32
+# s: simulated times are float32 here (float64 on the host); every comparison of a duration
+# with a threshold gets this margin, so a duration that is a whole number of ticks decides as in
+# exact arithmetic (float32 2.24 - 2.14 = 0.0999999 would miss jam_time = 0.1 by a tick).
+EPS_T = 1e-4
 
 
 class _Layout:
@@ -108,7 +112,7 @@ class _Layout:
 
 CONN = _Layout(meet_force=1, embed_force=1, embed_depth=1, twist_angle=1, jam_force=1,
                jam_lateral=1, found_travel=1, depth_tol=1, miss_margin=1, pull_travel=1,
-               lock=1, n_path=1, mouth=1)  # fmt: skip
+               lock=1, n_path=1, mouth=1, n_sweep=1)  # fmt: skip
 MEM = _Layout(x_meet=6, search_x0=6, has_search=1, search_clock=1, entry_xy=2, has_entry=1,
               misses=2 * MAX_MISSES, n_miss=1, missed=1, resume=1, pressing=1, locked=1, jams=1,
               state=1, ok_t=len(PHASE_NAMES), search_pending=1, search_valid=1)  # fmt: skip
@@ -121,14 +125,15 @@ def mem_init() -> np.ndarray:
                     search_valid=np.nan)  # fmt: skip
 
 
-def conn_vector(p: ConnectorParams, n_path: int, mouth: float) -> np.ndarray:
-    """(CONN.size,) float32 per-trial connector numbers of ``p`` (``CONN`` layout)."""
+def conn_vector(p: ConnectorParams, n_path: int, mouth: float, n_sweep: int = 0) -> np.ndarray:
+    """(CONN.size,) float32 per-trial connector numbers of ``p`` (``CONN`` layout): n_path,
+    n_sweep the lengths of the search and wall-search spirals, mouth m the mouth height."""
     return CONN.init(meet_force=p.meet_force, embed_force=p.embed_force,
                      embed_depth=p.embed_depth, twist_angle=p.twist_angle, jam_force=p.jam_force,
                      jam_lateral=p.jam_lateral, found_travel=p.found_travel,
                      depth_tol=p.depth_tol, miss_margin=p.miss_margin,
                      pull_travel=p.pull_travel, lock=LOCK_CODES[p.lock], n_path=n_path,
-                     mouth=mouth)  # fmt: skip
+                     mouth=mouth, n_sweep=n_sweep)  # fmt: skip
 
 
 def spiral_path(cfg: SearchConfig, r_max: float) -> np.ndarray:
@@ -143,6 +148,13 @@ def spiral_path(cfg: SearchConfig, r_max: float) -> np.ndarray:
 def spiral_length(cfg: SearchConfig, r: float) -> int:
     """Number of pattern points of the host spiral for search radius ``r`` m."""
     return len(srch.archimedes_steps(cfg.pitch, cfg.speed * cfg.dt, r)[0]) + 1
+
+
+def wall_sweep(k: PhaseParams, r_max: float) -> np.ndarray:
+    """(n, 3) Meet's wall-search spiral beside the port (pitch ``beside_pitch``, arc step
+    ``recover_speed`` x 10 ms, eq. 5.12-5.14) out to ``r_max`` m, as the host Meet's."""
+    db, dr = srch.archimedes_steps(k.beside_pitch, k.recover_speed * 0.01, r_max)
+    return srch.spiral(db, dr)
 
 
 def rotvec(R):
@@ -203,9 +215,11 @@ def _status(fail, done):
 class _Leaves:
     """The JAX phase leaves; each is ``fn(inputs, ctx) -> (status, outputs)``."""
 
-    def __init__(self, k: PhaseParams, cfg: SearchConfig, path: np.ndarray, control_dt: float):
+    def __init__(self, k: PhaseParams, cfg: SearchConfig, path: np.ndarray, control_dt: float,
+                 sweep: np.ndarray):  # fmt: skip
         self.k, self.cfg = k, cfg
         self.path = jnp.asarray(path[:, :2], _F32)
+        self.sweep = jnp.asarray(sweep[:, :2], _F32)
         self.control_dt = control_dt
 
     # shared helpers -----------------------------------------------------
@@ -242,24 +256,73 @@ class _Leaves:
 
     # Meet -----------------------------------------------------------------
     def meet(self, i, ctx):
-        """``insertion_phases.Meet``, stage "down" (eq. 5.11); beside the port: FAILURE."""
+        """``insertion_phases.Meet``: the linear move until eq. 5.11 trips; beside the port (the
+        tip passes the mouth by d + miss_margin without contact) the wall-search spiral, lift,
+        step towards the wall and meet again, at most ``beside_attempts`` times. The stages run
+        in one tick in the host's order (a stage that ends falls through to the next)."""
         k = self.k
         ob, c, mem, sc = self._unpack(i, ctx)
-        x0 = jnp.where(ctx.first, ob.x, sc[:6])
-        sc = sc.at[:6].set(x0)
-        el = ctx.elapsed
-        press = -ob.lam[2]  # v_dir . f with v_dir = -z (5.11)
-        beside = ob.depth > CONN.get(c, "embed_depth") + CONN.get(c, "miss_margin")
-        timeout = el > k.meet_timeout + 30.0
-        met = press >= CONN.get(c, "meet_force")
-        fail = timeout | (met & beside) | (~met & beside) | (~met & (el > k.meet_timeout))
-        done = ~timeout & met & ~beside
+        # scratch: x0 (6), stage (0 down, 1 sweep, 2 up, 3 over), tries, t_stage, x_stage (6)
+        # at 9..14, u (2) at 15..16, target (2) at 17..18
+        sc0 = sc.at[:6].set(ob.x).at[6].set(0.0).at[7].set(0.0).at[8].set(ob.t)
+        sc = jnp.where(ctx.first, sc0.at[9:15].set(ob.x), sc)
+        x0, tries, kp6 = sc[:6], sc[7], np.full(6, k.kp_pos, np.float32)
+        timeout = ctx.elapsed > k.meet_timeout * (1 + tries) + 30.0 + EPS_T
+        d_beside = CONN.get(c, "embed_depth") + CONN.get(c, "miss_margin")
+        beside = ob.depth > d_beside
+        hold = _hold(ob.x, MEM.get(mem, "pressing"), k)
+        fail, done, cmd = timeout, jnp.zeros((), bool), hold
+
+        def stage(sc, s, t_stage=None, x_stage=None):
+            sc = sc.at[6].set(s).at[8].set(ob.t if t_stage is None else t_stage)
+            return sc.at[9:15].set(ob.x if x_stage is None else x_stage)
+
+        # down
+        act = ~fail & (sc[6] == 0)
+        met = -ob.lam[2] >= CONN.get(c, "meet_force")  # v_dir . f, v_dir = -z (5.11)
+        done = act & met & ~beside
+        fail = fail | (act & met & beside)
+        wall = act & ~met & beside
+        fail = fail | (wall & (tries >= k.beside_attempts))
+        to_sweep = wall & (tries < k.beside_attempts)
+        late = act & ~met & ~beside & (ob.t - sc[8] > k.meet_timeout + EPS_T)
+        fail = fail | late
+        v = k.meet_speed
+        base = jnp.where(tries > 0, sc[9:15], x0)
+        x_d = base.at[2].add(-v * (ob.t - sc[8]))
+        run = act & ~met & ~beside & ~late
+        cmd = jnp.where(run, _cmd(x_d, _v6(0, 0, -v, 0, 0, 0), _Z6, kp6, _Z6), cmd)
+        sc = jnp.where(to_sweep, stage(sc, 1.0).at[7].set(tries + 1), sc)
+        # sweep: the wall-search spiral at this height until a lateral force shows the wall
+        act = ~fail & ~done & ~run & (sc[6] == 1)
+        f_lat = ob.lam[:2]
+        n_lat = jnp.linalg.norm(f_lat)
+        hit = act & (n_lat >= CONN.get(c, "meet_force"))
+        u = f_lat / jnp.where(n_lat > 0, n_lat, 1.0)
+        sc = jnp.where(hit, stage(sc, 2.0).at[15:17].set(u), sc)
+        j = jnp.floor((ob.t - sc[8]) / 0.01 + 1e-3).astype(jnp.int32)
+        sweep_run = act & ~hit
+        fail = fail | (sweep_run & (j >= CONN.get(c, "n_sweep")))
+        sweep_run = sweep_run & (j < CONN.get(c, "n_sweep"))
+        xs = sc[9:15].at[:2].add(self.sweep[jnp.clip(j, 0, self.sweep.shape[0] - 1)])
+        cmd = jnp.where(sweep_run, _cmd(xs, _Z6, _Z6, kp6, _Z6), cmd)
+        # up: lift recover_lift above the mouth
+        act = ~fail & ~done & ~run & ~sweep_run & (sc[6] == 2)
+        above = act & (ob.depth <= -k.recover_lift)
+        tgt = ob.x[:2] + k.beside_step * sc[15:17]
+        sc = jnp.where(above, stage(sc, 3.0).at[17:19].set(tgt), sc)
+        up_run = act & ~above
+        xu = sc[9:15].at[2].add(k.recover_speed * (ob.t - sc[8]))
+        cmd = jnp.where(up_run, _cmd(xu, _v6(0, 0, k.recover_speed, 0, 0, 0), _Z6, kp6, _Z6), cmd)
+        # over: move above the wall, then meet again
+        act = ~fail & ~done & ~run & ~sweep_run & ~up_run & (sc[6] == 3)
+        xo = sc[9:15].at[:2].set(sc[17:19])
+        cmd = jnp.where(act, _cmd(xo, _Z6, _Z6, kp6, _Z6), cmd)
+        there = act & (jnp.linalg.norm(ob.x[:2] - sc[17:19]) < 2e-4)
+        sc = jnp.where(there, stage(sc, 0.0), sc)
         mem = MEM.set(mem, "x_meet", ob.x, done)
         mem = _log(mem, "Meet", ob.t, done)
-        v = k.meet_speed
-        x_d = x0.at[2].add(-v * el)
-        run = _cmd(x_d, _v6(0, 0, -v, 0, 0, 0), _Z6, np.full(6, k.kp_pos, np.float32), _Z6)
-        cmd = jnp.where(fail | done, _hold(ob.x, MEM.get(mem, "pressing"), k), run)
+        cmd = jnp.where(fail | done, hold, cmd)
         return self._out(_status(fail, done), mem, sc, cmd)
 
     # Recover --------------------------------------------------------------
@@ -296,7 +359,7 @@ class _Leaves:
         sc = jnp.where(ctx.first, sc0, sc)
         x0, first, stage, tgt, has_tgt = sc[:6], sc[6] > 0, sc[7], sc[8:10], sc[10] > 0
         # step
-        timeout = ctx.elapsed > (CONN.get(c, "embed_depth") + 0.02) / k.recover_speed + 3.0
+        timeout = ctx.elapsed > (CONN.get(c, "embed_depth") + 0.02) / k.recover_speed + 3.0 + EPS_T
         up = ob.depth <= -k.recover_lift
         lifting = stage == 0
         to_move = lifting & up
@@ -349,13 +412,13 @@ class _Leaves:
         t_dip = jnp.where(new_dip, ob.t, t_dip)
         x_dip = jnp.where(new_dip, ob.x[:2], x_dip)
         dip_on = dip
-        dip = dip & (ob.t - t_dip < k.dip_time)
+        dip = dip & (ob.t - t_dip < k.dip_time - EPS_T)
         clock = jnp.where(dip, clock, clock + (ob.t - t_last))
         n = CONN.get(c, "n_path").astype(jnp.int32)
         i0 = jnp.floor(clock / cfg.dt + 1e-3).astype(jnp.int32)
         i1 = self._advance(i0, n, x0, mem)
         clock = jnp.where(i1 > i0, i1 * cfg.dt, clock)
-        exhausted = (i1 >= n) | (ctx.elapsed > k.search_timeout)
+        exhausted = (i1 >= n) | (ctx.elapsed > k.search_timeout + EPS_T)
         fail = missed | (~entered & exhausted)
         done = ~missed & entered
         sc = sc.at[6].set(clock).at[7].set(ob.t).at[8].set(dip_on.astype(_F32))
@@ -410,7 +473,7 @@ class _Leaves:
         xb, j, tp = sc[13:19], sc[12], sc[11]
         moved = jnp.linalg.norm(ob.x[:2] - xb[:2])
         probe_miss = in_probe & (moved > k.probe_travel)
-        nxt = in_probe & ~probe_miss & (ob.t - tp >= k.probe_time)
+        nxt = in_probe & ~probe_miss & (ob.t - tp >= k.probe_time - EPS_T)
         j = jnp.where(nxt, j + 1, j)
         tp = jnp.where(nxt, ob.t, tp)
         probe_done = nxt & (j >= 4)
@@ -426,13 +489,13 @@ class _Leaves:
         missed_now = ramp & (s == MISSED)
         jam = ramp & ~missed_now & (s == JAMMED)
         t_jam = jnp.where(jam & (sc[6] == 0), ob.t, sc[7])
-        jam_fail = jam & (ob.t - t_jam >= k.jam_time)
+        jam_fail = jam & (ob.t - t_jam >= k.jam_time - EPS_T)
         sc = jnp.where(ramp, sc.at[6].set(jam.astype(_F32)).at[7].set(t_jam), sc)
         better = ramp & ~missed_now & ~jam_fail & (ob.depth > sc[8] + 1e-4)
         sc = jnp.where(better, sc.at[8].set(ob.depth).at[9].set(ob.t), sc)
         going = ramp & ~missed_now & ~jam_fail
-        stall = going & (ob.t - sc[9] > k.stall_time)
-        tout = going & ~stall & (ctx.elapsed > k.embed_timeout)
+        stall = going & (ob.t - sc[9] > k.stall_time + EPS_T)
+        tout = going & ~stall & (ctx.elapsed > k.embed_timeout + EPS_T)
         f = jnp.minimum(p.meet_force + k.embed_rate * p.embed_force * ctx.elapsed,
                         1.2 * p.jam_force)  # fmt: skip
         ramp_cmd = _cmd(x0, _Z6, _v6(0, 0, -f, 0, 0, 0), _v6(kw, kw, 0, kw, kw, kw),
@@ -464,8 +527,8 @@ class _Leaves:
         low = jnp.linalg.norm(ob.lam[:3]) < k.deconflict_force
         t_ok = jnp.where(low & (sc[6] == 0), ob.t, sc[7])
         sc = sc.at[6].set(low.astype(_F32)).at[7].set(t_ok)
-        done = ~missed & low & (ob.t - t_ok >= 0.1)
-        fail = missed | (~done & (ctx.elapsed > k.deconflict_timeout))
+        done = ~missed & low & (ob.t - t_ok >= 0.1 - EPS_T)
+        fail = missed | (~done & (ctx.elapsed > k.deconflict_timeout + EPS_T))
         mem = _log(mem, "Deconflict", ob.t, done)
         kf, kr = k.kf_lin, k.kf_rot
         run = _cmd(sc[:6], _Z6, _Z6, np.full(6, k.kp_weak, np.float32), _v6(kf, kf, kf, kr, kr, kr))
@@ -480,10 +543,10 @@ class _Leaves:
         yaw_d = x0[5] + angle * jnp.minimum(el / T, 1.0)
         lag = yaw_d - ob.x[5]
         fail = jnp.abs(lag) > k.turn_block
-        done = ~fail & (el >= T) & (jnp.abs(lag) < math.radians(2.0))
-        fail = fail | (~done & (el > T + 2.0))
+        done = ~fail & (el >= T - EPS_T) & (jnp.abs(lag) < math.radians(2.0))
+        fail = fail | (~done & (el > T + 2.0 + EPS_T))
         kw, kf, kr = k.kp_weak, k.kf_lin, k.kf_rot
-        wz = jnp.where(el < T, jnp.sign(angle) * k.turn_speed, 0.0)
+        wz = jnp.where(el < T - EPS_T, jnp.sign(angle) * k.turn_speed, 0.0)
         cmd = _cmd(x0.at[5].set(yaw_d), _v6(0, 0, 0, 0, 0, wz), _v6(0, 0, -press, 0, 0, 0),
                    _v6(kw, kw, 0, kw, kw, k.kp_pos), _v6(kf, kf, kf, kr, kr, 0), pressing)  # fmt: skip
         return fail, done, cmd
@@ -494,7 +557,7 @@ class _Leaves:
         kw, kf, kr = k.kp_weak, k.kf_lin, k.kf_rot
         cmd = _cmd(x0, _Z6, _v6(0, 0, -force, 0, 0, 0), _v6(kw, kw, 0, kw, kw, kw),
                    _v6(kf, kf, kf, kr, kr, kr), pressing)  # fmt: skip
-        return el >= duration, cmd
+        return el >= duration - EPS_T, cmd
 
     def _lock(self, i, ctx, unlock: bool):
         k = self.k
@@ -542,7 +605,7 @@ class _Leaves:
         null = CONN.get(c, "lock") == LOCK_CODES["null"]
         out = ob.x[2] - x0[2]
         pulled = ~null & (out > CONN.get(c, "pull_travel"))
-        held = ~null & ~pulled & (ctx.elapsed >= k.pull_duration)
+        held = ~null & ~pulled & (ctx.elapsed >= k.pull_duration - EPS_T)
         mem = MEM.set(mem, "locked", 0.0, pulled)
         mem = MEM.set(mem, "locked", 1.0, held)
         fail, done = pulled, null | held
@@ -564,7 +627,9 @@ class _Leaves:
         limit = k.extract_force * CONN.get(c, "embed_force")
         fail = ob.lam[2] > limit
         done = ~fail & (ob.depth < -0.003)
-        fail = fail | (~done & (el > (CONN.get(c, "embed_depth") + 0.01) / k.extract_speed + 2.0))
+        fail = fail | (
+            ~done & (el > (CONN.get(c, "embed_depth") + 0.01) / k.extract_speed + 2.0 + EPS_T)
+        )
         mem = MEM.set(mem, "pressing", 0.0, done)
         mem = MEM.set(mem, "locked", 0.0, done)
         mem = _log(mem, "Extract", ob.t, done)
@@ -650,7 +715,8 @@ class InsertionPolicy:
         self.dt, self.control_steps, self.timeout = dt, control_steps, timeout
         self.alpha = dt / (tau_filter + dt)
         self.v_max = np.r_[np.full(3, v_max[0]), np.full(3, v_max[1])].astype(np.float32)
-        self.leaves = _Leaves(self.k, self.search, self.path, dt * control_steps)
+        self.sweep = wall_sweep(self.k, r_max)
+        self.leaves = _Leaves(self.k, self.search, self.path, dt * control_steps, self.sweep)
         insert = insert_tree("spiral", self.k.embed_attempts, self.k.search_attempts)
         trial = bt.Sequence(bt.Timeout(insert, timeout), bt.Timeout(unplug_tree(), timeout),
                             name="Trial")  # fmt: skip
@@ -660,11 +726,21 @@ class InsertionPolicy:
         self.jit_policy = jax.jit(self.policy)
 
     def spiral_length(self, r: float) -> int:
+        """Points of the search spiral for search radius ``r`` m (raises if over ``r_max``)."""
         n = spiral_length(self.search, r)
         if n > len(self.path):
             raise ValueError(f"search radius {r} m needs {n} spiral points; the policy holds "
                              f"{len(self.path)} (raise r_max)")  # fmt: skip
         return n
+
+    def sweep_length(self, r: float) -> int:
+        """Points of Meet's wall-search spiral for search radius ``r`` m."""
+        return len(srch.archimedes_steps(self.k.beside_pitch, self.k.recover_speed * 0.01, r)[0])
+
+    def conn(self, p: ConnectorParams, mouth: float) -> np.ndarray:
+        """The per-trial numbers of connector ``p`` with mouth height ``mouth`` m."""
+        r = p.search_radius
+        return conn_vector(p, self.spiral_length(r), mouth, self.sweep_length(r))
 
     def init(self, conn, obs: PlantObs, q0) -> PolicyState:
         """State of a fresh trial: ``conn`` (CONN.size,) per-trial numbers, ``obs`` the bench

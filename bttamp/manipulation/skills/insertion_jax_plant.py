@@ -24,13 +24,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from bttamp.bt import RUNNING
+from bttamp.bt import FAILURE, RUNNING, SUCCESS
 from bttamp.manipulation.skills.insertion_contact import (
     connector_entry,
     params_from_entry,
     pull_travel,
 )
-from bttamp.manipulation.skills.insertion_jax import InsertionPolicy, PlantObs, conn_vector
+from bttamp.manipulation.skills.insertion_jax import PHASE_NAMES, InsertionPolicy, PlantObs
 from bttamp.manipulation.skills.insertion_world import JOINTS, make_bench, mouth_height
 
 __all__ = ["MjxBatch", "c_obs", "run_host", "trial_params"]
@@ -39,7 +39,7 @@ __all__ = ["MjxBatch", "c_obs", "run_host", "trial_params"]
 def trial_params(policy: InsertionPolicy, g, phase=None):
     """(ConnectorParams, conn vector) of connector variant ``g`` for ``policy``."""
     p = params_from_entry(connector_entry(g), phase, travel=pull_travel(g))
-    return p, conn_vector(p, policy.spiral_length(p.search_radius), mouth_height(g))
+    return p, policy.conn(p, mouth_height(g))
 
 
 def _ids(bench):
@@ -57,21 +57,29 @@ def c_obs(bench, jids=None) -> PlantObs:
                     d.xaxis[jids].astype(np.float32), d.xanchor[jids].astype(np.float32))  # fmt: skip
 
 
-def run_host(policy: InsertionPolicy, g, port_pose, phase=None, t_max: float | None = None):
+def run_host(policy: InsertionPolicy, g, port_pose, phase=None, t_max: float | None = None,
+             events: list | None = None):  # fmt: skip
     """One Insert + Unplug trial of variant ``g`` with the true port at ``port_pose`` (6,) on
     the C-MuJoCo bench, the JAX policy jitted. Returns (outcome dict of
-    ``InsertionPolicy.outcome``, final ``PolicyState``, wall s)."""
+    ``InsertionPolicy.outcome``, final ``PolicyState``, wall s). ``events``: a list that gets
+    (t, phase, SUCCESS?) of every leaf that completed in a tick (the host phases' log)."""
     _, conn = trial_params(policy, g, phase)
     bench = make_bench(g, np.asarray(port_pose, float))
     jids = _ids(bench)
     st = policy.init(conn, c_obs(bench, jids), bench.q_ref)
     t_max = 2 * policy.timeout + 1.0 if t_max is None else t_max
     f = policy.jit_policy
+    leaves = [n for n in policy.tree.nodes if n.type in PHASE_NAMES]
     t0 = time.perf_counter()
     while bench.time < t_max:
         ctrl, press, st = f(c_obs(bench, jids), st)
-        if int(st.k) % policy.control_steps == 1 and int(st.status) != RUNNING:
-            break
+        if int(st.k) % policy.control_steps == 1:
+            if events is not None:
+                s = np.asarray(st.bt.status)
+                events += [(bench.time, n.type, s[n.index] == SUCCESS) for n in leaves
+                           if s[n.index] in (SUCCESS, FAILURE)]  # fmt: skip
+            if int(st.status) != RUNNING:
+                break
         bench.q_ref = np.asarray(ctrl, float)
         bench.press_tab(float(press))
         bench.step()

@@ -1,0 +1,265 @@
+"""The JAX insertion tick (insertion_jax) against the host phases (insertion_phases).
+
+Cheap by design: no MJX compile of the bench. The phase transitions are compared on a scripted
+contact world (a first-order servo and a hole with a lead-in, walls, a bottom, a bayonet and an
+optional burr that jams the first embed) driven once by the host Insert/Unplug trees and once by
+the compiled JAX tick; the spiral against eq. 5.12-5.14; the jitted policy on the C-MuJoCo bench
+(a BNC and a D-Sub inserted and removed, phase times beside the host phases'); vmap against
+ticking each trial alone.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from bttamp.bt import FAILURE, SUCCESS
+from bttamp.manipulation.skills import insertion_jax as ij
+from bttamp.manipulation.skills import insertion_search as srch
+from bttamp.manipulation.skills.insertion_contact import (
+    connector_entry,
+    params_from_entry,
+    pull_travel,
+)
+from bttamp.manipulation.skills.insertion_jax_plant import run_host
+from bttamp.manipulation.skills.insertion_phases import Command, InsertionMemory, Obs, SearchConfig
+from bttamp.manipulation.skills.insertion_tree import insert_tree, make_tree, run_tree, unplug_tree
+from bttamp.manipulation.skills.insertion_trial import run_trial
+from bttamp.sim.arm_connectors import connector_variants
+
+
+@pytest.fixture(scope="module")
+def policy():
+    return ij.InsertionPolicy(r_max=0.03)  # the bench step (2 ms); the scripted world only ticks
+
+
+@pytest.fixture(scope="module")
+def jtick(policy):
+    return jax.jit(policy._tick)
+
+
+DT = 2.0**-9  # s: binary, so host float64 and JAX float32 times are exact (no knife edges)
+_VMAX = np.r_[[0.05] * 3, [2.0] * 3]
+
+
+class World:
+    """Scripted contact world with the ``InsertionPlant`` interface (obs/command/step/time).
+
+    The servo reference r (6,) integrates the compliance twist (eq. 5.6-5.9, J = I); the tip
+    follows r except where the world stops it: the port face z = 0 (the estimated mouth) outside
+    the hole, the hole's walls (tip within ``clear`` of the hole axis once below the face), its
+    bottom at -``depth``, a burr at -``burr`` until the first jam is relieved, and a bayonet that
+    holds the tip below -``depth`` + ``play`` while the yaw is past 0.8 x the twist. A spring
+    ``K`` N/m between r and the tip gives the wrench the plug applies on the environment.
+    """
+
+    def __init__(self, p, hole=(1.2e-3, -0.8e-3), lead=0.4e-3, clear=1e-4, burr=None, twist=0.0):
+        self.p, self.hole, self.lead, self.clear = p, np.array(hole), lead, clear
+        self.depth, self.burr, self.twist, self.K = p.embed_depth, burr, twist, 5000.0
+        self.r = np.r_[0.0, 0, 0.004, 0, 0, 0]
+        self.tip, self.lam, self.time, self.inside, self.jammed = (
+            self.r.copy(),
+            np.zeros(6),
+            0.0,
+            False,
+            False,
+        )
+        self.command = Command(
+            self.r.copy(), np.zeros(6), np.zeros(6), np.full(6, 15.0), np.zeros(6)
+        )
+        self._contact()
+
+    def obs(self):
+        return Obs(self.time, self.tip.copy(), self.lam.copy(), -self.tip[2])
+
+    def _contact(self):
+        r, tip, h = self.r, self.r.copy(), self.hole
+        off = r[:2] - h
+        if not self.inside and r[2] <= 0 and np.linalg.norm(off) < self.lead:
+            self.inside = True
+        if self.inside and r[2] > 0.0005:
+            self.inside = False
+        floor = -self.depth if self.inside else 0.0
+        if self.inside and self.burr is not None and self.jammed is not True:
+            floor = -self.burr
+        if self.inside and tip[2] < 0:
+            n = np.linalg.norm(off)
+            tip[:2] = h + (off if n <= self.clear else off * self.clear / n)
+        tip[2] = max(r[2], floor)
+        locked = self.twist > 0 and self.inside and tip[5] > 0.8 * self.twist
+        if locked:
+            tip[2] = min(tip[2], -self.depth + 3e-4)
+        lam = np.zeros(6)
+        lam[:3] = self.K * (r[:3] - tip[:3])
+        if self.burr is not None and self.jammed is False and -lam[2] > 0.9 * self.p.jam_force:
+            self.jammed = "pressed"
+        if self.jammed == "pressed" and -lam[2] < 0.5:
+            self.jammed = True  # relieved: the burr is gone
+        self.tip, self.lam = tip, lam
+
+    def step(self, n=1):
+        c = self.command
+        for _ in range(n):
+            pi = c.kp_x * (c.x_d - self.tip) + c.kp_f * (c.lam_d - self.lam) + c.v_ff
+            self.r = self.r + np.clip(pi, -_VMAX, _VMAX) * DT
+            self.time += DT  # exact: a binary fraction
+            self._contact()
+
+
+def _params(cat):
+    g = connector_variants(cat)[0]
+    return g, params_from_entry(connector_entry(g), travel=pull_travel(g))
+
+
+def _host_run(p, world, t_end=60.0):
+    mem = InsertionMemory()
+    k = p.phase
+    tree = make_tree(
+        insert_tree("spiral", k.embed_attempts, k.search_attempts), world, p, mem, SearchConfig()
+    )
+    cmds = []
+    ok = run_tree(tree, world, t_end) == SUCCESS
+    if ok:
+        run_tree(make_tree(unplug_tree(), world, p, mem, SearchConfig()), world, t_end)
+    events = [
+        (t, ph, ev.startswith("SUCCESS"))
+        for t, ph, ev in mem.log
+        if ev.startswith(("SUCCESS", "FAILURE"))
+    ]
+    return events, cmds, mem
+
+
+def _jax_run(policy, jtick, p, world, t_end=60.0, record=None):
+    conn = policy.conn(p, 0.0)
+    z = np.zeros(6, np.float32)
+    obs0 = ij.PlantObs(
+        0.0, z[:3], np.eye(3, dtype=np.float32), z, np.zeros((6, 3)), np.zeros((6, 3))
+    )
+    st = policy.init(conn, obs0, z)
+    leaf = [n.index for n in policy.tree.nodes if n.type in ij.PHASE_NAMES]
+    names = {n.index: n.type for n in policy.tree.nodes}
+    events, snaps = [], []
+    while world.time < 2 * t_end:
+        o = world.obs()
+        x, lam = jnp.asarray(o.x, jnp.float32), jnp.asarray(o.lam, jnp.float32)
+        if record is not None and len(snaps) < record:
+            snaps.append((o.t, x, lam, jnp.float32(o.depth), st))
+        st = jtick(o.t, x, lam, jnp.float32(o.depth), st)
+        s = np.asarray(st.bt.status)
+        events += [(o.t, names[i], s[i] == SUCCESS) for i in leaf if s[i] in (SUCCESS, FAILURE)]
+        if int(st.status) not in (1,):
+            break
+        c = np.asarray(st.bb["cmd"], float)
+        world.command = Command(c[:6], c[6:12], c[12:18], c[18:24], c[24:30], c[30])
+        world.step(5)
+    return events, st, snaps
+
+
+def _same_events(host, jax_):
+    assert [(ph, ok) for _, ph, ok in host] == [(ph, ok) for _, ph, ok in jax_]
+    for (th, ph, _), (tj, _, _) in zip(host, jax_, strict=True):
+        assert abs(th - tj) < 1e-6, (ph, th, tj)  # the same tick
+
+
+def test_transitions_equal_host_phases_twist_lock(policy, jtick):
+    """Meet -> Recover -> Search (spiral, a dip, entry) -> Embed (bottom, 4 probes) -> Lock
+    (twist) -> PullTest (held by the bayonet) -> Unlock -> Extract: the same transitions at the
+    same ticks as the host phases."""
+    g, p = _params("bnc")
+    host, _, mem = _host_run(p, World(p, twist=p.twist_angle))
+    assert [ph for _, ph, _ in host] == ["Meet", "Recover", "Search", "Embed", "Lock", "PullTest",
+                                         "Unlock", "Extract"]  # fmt: skip
+    assert all(ok for _, _, ok in host) and mem.locked is False
+    events, st, _ = _jax_run(policy, jtick, p, World(p, twist=p.twist_angle))
+    _same_events(host, events)
+    out = policy.outcome(st)
+    assert out["inserted"] and out["removed"]
+
+
+def test_transitions_equal_host_phases_jam_deconflict(policy, jtick):
+    """A burr jams the first embed: JAMMED for jam_time -> Embed FAILURE -> Deconflict zeroes
+    the wrench (SUCCESS, then ForceFailure) -> Embed again reaches the bottom; null lock (D-Sub)."""
+    g, p = _params("dsub")
+    host, _, mem = _host_run(p, World(p, burr=0.5 * p.embed_depth))
+    phases = [(ph, ok) for _, ph, ok in host]
+    assert ("Embed", False) in phases and ("Deconflict", True) in phases and mem.jams == 1
+    assert phases[-1] == ("Extract", True)
+    events, st, _ = _jax_run(policy, jtick, p, World(p, burr=0.5 * p.embed_depth))
+    _same_events(host, events)
+    assert policy.outcome(st)["jams"] == 1
+
+
+def test_unlocked_twist_pull_test_fails(policy, jtick):
+    """A bayonet that never engages (no twist lock in the world): PullTest pulls the plug out,
+    FAILURE in both, Insert fails, no Unplug."""
+    g, p = _params("bnc")
+    host, _, _ = _host_run(p, World(p))
+    assert host[-1][1:] == ("PullTest", False)
+    events, st, _ = _jax_run(policy, jtick, p, World(p))
+    _same_events(host, events)
+    assert not policy.outcome(st)["inserted"]
+
+
+def test_spiral_is_eq_5_12_to_5_14(policy, jtick):
+    """The policy's spiral is the host Search pattern, and each point is eq. 5.12-5.14: radius
+    sqrt(2) r_i, angle beta_i + pi/4 (beta_0 = -pi/4); the JAX Search leaf commands x0 + p_i on
+    tick i while it presses on the face far from the hole."""
+    cfg = SearchConfig()
+    g, p = _params("dsub")
+    n = policy.spiral_length(p.search_radius)
+    db, dr = srch.archimedes_steps(cfg.pitch, cfg.speed * cfg.dt, p.search_radius)
+    host = np.vstack([np.zeros(3), srch.spiral(db, dr, beta0=-math.pi / 4)])
+    np.testing.assert_allclose(policy.path[:n], host, atol=1e-12)
+    beta, r = -math.pi / 4 + np.cumsum(db), np.cumsum(dr)
+    pts = policy.path[1:n]
+    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1]), math.sqrt(2) * r, rtol=1e-9)
+    ang = np.angle(np.exp(1j * (np.arctan2(pts[:, 1], pts[:, 0]) - beta - math.pi / 4)))
+    np.testing.assert_allclose(ang[r > 1e-6], 0.0, atol=1e-9)
+    # the leaf: no hole within reach, so the pattern runs undisturbed
+    w = World(p, hole=(0.05, 0.05))
+    _, _, snaps = _jax_run(policy, jtick, p, w, t_end=3.0, record=260)
+    offs, ts = [], []
+    search = [nd.index for nd in policy.tree.nodes if nd.type == "Search"][0]
+    for t, x, lam, depth, st in snaps:
+        nxt = jtick(t, x, lam, depth, st)
+        if int(nxt.bt.status[search]) == 1:
+            c = np.asarray(nxt.bb["cmd"])
+            offs.append(c[:2] - np.asarray(ij.MEM.get(nxt.bb["mem"], "search_x0"))[:2])
+            ts.append(t)
+    offs, ts = np.array(offs), np.array(ts)
+    assert len(offs) > 150
+    i = np.floor((ts - ts[0]) / cfg.dt + 1e-9).astype(int)  # the pattern clock: s since start
+    np.testing.assert_allclose(offs, host[i, :2], atol=2e-7)
+
+
+def test_vmap_tick_equals_single(policy, jtick):
+    """vmap of the jitted tick over trials in different phases equals ticking each alone."""
+    g, p = _params("bnc")
+    _, _, snaps = _jax_run(policy, jtick, p, World(p, twist=p.twist_angle), record=400)
+    pick = [snaps[i] for i in (0, 60, 200, 399)]
+    stack = lambda *a: jax.tree.map(lambda *b: jnp.stack([jnp.asarray(v) for v in b]), *a)  # noqa: E731
+    args = stack(*[s for s in pick])
+    out = jax.jit(jax.vmap(policy._tick))(*args)
+    for i, s in enumerate(pick):
+        one = jtick(*s)
+        jax.tree.map(
+            lambda a, b, i=i: np.testing.assert_array_equal(np.asarray(a)[i], np.asarray(b)),
+            out,
+            one,
+        )
+
+
+def test_host_path_jax_policy_inserts(policy):
+    """The jitted JAX policy on the C-MuJoCo bench (``mj_step`` between calls) inserts and
+    removes a BNC (twist lock, pull test); the phase times are the host phases' within 0.1 s."""
+    g, err = connector_variants("bnc")[0], np.array([1e-3, 5e-4, 0, 0, 0, 0])
+    out, st, _ = run_host(policy, g, err, t_max=20.0)
+    assert out["inserted"] and out["removed"], out
+    ref = run_trial(g, err, SearchConfig("spiral"), timeout=20.0)
+    assert ref.removed
+    for ph in ("Meet", "Search", "Embed", "Lock", "Unlock", "Unplug"):
+        assert abs(out["time"][ph] - ref.time[ph]) < 0.1, (ph, out["time"][ph], ref.time[ph])
