@@ -1,5 +1,14 @@
 """The insertion bench in batched MJX against C MuJoCo: agreement and step cost (issue 10, part 2).
 
+``--policy``: the whole insertion in the loop. The JAX insertion policy (``insertion_jax``: the
+phase state machine compiled with ``bt.compile`` plus the compliance controller) drives
+``--batch`` trials of one connector variant (``insertion_table``'s sampler: position error up to
+``--error`` x the diagonal, +-``--angle`` deg) as one MJX rollout (``MjxBatch``: ``vmap`` over
+trials in ``lax.scan``, chunks under a ``while_loop`` until every trial's trees ended or
+``--t-max``), and the same trials one by one on the C-MuJoCo bench with the same jitted policy
+(``run_host``); it prints each trial's final phase on both plants, the outcome agreement and the
+times (``--json PATH`` writes them).
+
 Only the physics half of the batched Table 5.4 run: the bench of ``insertion_world`` (one port,
 the plug on a stiff 6-axis servo, F/T at the tip) is put into MJX unchanged, ``--batch`` copies
 start at different hand offsets (the position error, uniform up to ``--error`` x the connector
@@ -47,7 +56,15 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--error", type=float, default=0.5, help="x the connector diagonal")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--policy", action="store_true", help="the JAX insertion policy in the loop")
+    ap.add_argument("--variant", type=int, default=0, help="--policy: connector variant 0..9")
+    ap.add_argument("--angle", type=float, default=1.0, help="--policy: deg per axis")
+    ap.add_argument("--t-max", type=float, default=30.0, help="--policy: s simulated")
+    ap.add_argument("--no-host", action="store_true", help="--policy: MJX only")
+    ap.add_argument("--json", default="", help="--policy: write the results here")
     args = ap.parse_args()
+    if args.policy:
+        return policy_main(args)
     g = connector_variants(args.category)[0]
     b = make_bench(g)
     m = b.model
@@ -99,6 +116,53 @@ def main() -> None:
           f"{'C us/step':>9s} {'max dq':>9s} {'max dF':>9s}  device")  # fmt: skip
     print(f"{args.category:8s} {args.batch:5d} {args.steps:6d} {compile_s:9.1f} {mjx_us:15.1f} "
           f"{c_us:9.1f} {dq:9.2e} {dF:9.2e}  {jax.devices()[0]}")  # fmt: skip
+
+
+def policy_main(args) -> None:
+    import json
+    import pathlib
+
+    from bttamp.experiments.insertion_table import _error
+    from bttamp.manipulation.skills.insertion_jax import InsertionPolicy
+    from bttamp.manipulation.skills.insertion_jax_plant import MjxBatch, run_host
+
+    g = connector_variants(args.category)[args.variant]
+    rng = np.random.default_rng(args.seed)
+    errs = [
+        _error(rng, diagonal(g), args.error, math.radians(args.angle)) for _ in range(args.batch)
+    ]
+    policy = InsertionPolicy(r_max=0.6 * diagonal(g) + 1e-3)
+    batch = MjxBatch(policy, g, errs)
+    t0 = time.perf_counter()
+    batch.compile(args.t_max)
+    compile_s = time.perf_counter() - t0
+    outs, st, rollout_s = batch.run(args.t_max)
+    steps = int(np.max(np.asarray(st.k)))
+    final = lambda o: next((p for p in ("Meet", "Search", "Embed", "Lock", "Unlock", "Unplug")
+                            if not o["ok"][p]), "done")  # noqa: E731  # fmt: skip
+    res = {"category": args.category, "variant": g.name, "batch": args.batch, "t_max": args.t_max,
+           "device": str(jax.devices()[0]), "compile_s": compile_s, "rollout_s": rollout_s,
+           "steps": steps, "mjx_ms_per_step": 1e3 * rollout_s / max(steps, 1),
+           "mjx_final": [final(o) for o in outs], "mjx_removed": [o["removed"] for o in outs],
+           "mjx_time": [o["time"] for o in outs]}  # fmt: skip
+    if not args.no_host:
+        cpu = jax.devices("cpu")[0]
+        t0 = time.perf_counter()
+        with jax.default_device(cpu):
+            host = [run_host(policy, g, e, t_max=args.t_max)[0] for e in errs]
+        res["host_s"] = time.perf_counter() - t0
+        res["host_final"] = [final(o) for o in host]
+        res["host_time"] = [o["time"] for o in host]
+        same = [
+            final(a) == final(b) and a["removed"] == b["removed"]
+            for a, b in zip(outs, host, strict=True)
+        ]
+        res["agreement"] = float(np.mean(same))
+    print(json.dumps({k: v for k, v in res.items() if not k.endswith("_time")}))
+    if args.json:
+        p = pathlib.Path(args.json)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(res, indent=1))
 
 
 if __name__ == "__main__":

@@ -52,23 +52,34 @@ class Config(ExperimentConfig):
     mjx_trials: int | None = None  # per category, the first ones (None: all)
     mjx_chunk: int = 100  # control periods per scan chunk
     t_max: float = 60.0  # s simulated: longest trial of a rollout (host and MJX)
+    import_dirs: list[str] = []  # run folders whose <plant>_trials.jsonl merge in (e.g. a GPU run)
 
 
-def _resumable(out, plant, trials, fn) -> None:
-    """Runs ``fn(trial)`` for every trial not yet in ``<run>/<plant>_trials.jsonl`` (one JSON
-    line per finished trial, so a stopped run resumes where it stopped) and stores the outcome
-    under ``trial[plant]``."""
-    path = out.path / f"{plant}_trials.jsonl"
-    done = {}
+def _load(path, done) -> None:
     if path.is_file():
         for line in path.read_text().splitlines():
             r = json.loads(line)
             done[(r["category"], r["index"])] = r["outcome"]
+
+
+def _resumable(cfg, out, plant, trials, fn) -> None:
+    """Runs ``fn(group) -> outcomes`` for every group of trials (``_groups``) not yet in
+    ``<run>/<plant>_trials.jsonl`` or in the same file of a folder of ``cfg.import_dirs`` (one
+    JSON line per finished trial, so a stopped run resumes where it stopped, and runs of one
+    plant made elsewhere, e.g. the MJX rollouts on a GPU, merge in), and stores each outcome
+    under ``trial[plant]``."""
+    import pathlib
+
+    path = out.path / f"{plant}_trials.jsonl"
+    done = {}
+    for d in cfg.import_dirs:
+        _load(pathlib.Path(d) / f"{plant}_trials.jsonl", done)
+    _load(path, done)
     with path.open("a") as f:
-        for t in trials:
-            key = (t["category"], t["index"])
-            if key not in done:
-                o = fn(t)
+        for group in _groups(cfg, trials, plant):
+            todo = [t for t in group if (t["category"], t["index"]) not in done]
+            for t, o in zip(todo, fn(todo) if todo else [], strict=True):
+                key = (t["category"], t["index"])
                 o = {"ok": {k: bool(v) for k, v in o["ok"].items()},
                      "time": {k: float(v) for k, v in o["time"].items()},
                      "removed": bool(o["removed"])}  # fmt: skip
@@ -76,7 +87,24 @@ def _resumable(out, plant, trials, fn) -> None:
                 f.flush()
                 done[key] = o
                 print(f"{plant} {key[0]} {key[1]}: {_final(o['ok'])}", flush=True)
-            t[plant] = done[key]
+            for t in group:
+                key = (t["category"], t["index"])
+                if key in done:
+                    t[plant] = done[key]
+
+
+def _groups(cfg, trials, plant):
+    """Host plants: one trial at a time; MJX: per category the first ``mjx_trials``, one group
+    (one batched rollout) per connector variant."""
+    if plant != "mjx":
+        return [[t] for t in trials]
+    out = []
+    for cat in cfg.categories:
+        sel = [t for t in trials if t["category"] == cat]
+        sel = sel if cfg.mjx_trials is None else sel[: cfg.mjx_trials]
+        for v in sorted({t["g"].name for t in sel}):
+            out.append([t for t in sel if t["g"].name == v])
+    return out
 
 
 def _final(ok: dict) -> str:
@@ -125,44 +153,44 @@ def run(cfg: Config, out: RunDir) -> dict:
     if cfg.host:
         c0, w0 = time.process_time(), time.perf_counter()
 
-        def host(t):
-            return run_host(policy, t["g"], t["err"], phase, t_max=cfg.t_max)[0]
+        def host(group):
+            return [run_host(policy, t["g"], t["err"], phase, t_max=cfg.t_max)[0] for t in group]
 
-        _resumable(out, "host", trials, host)
+        _resumable(cfg, out, "host", trials, host)
         metrics["host_cpu_s"] = time.process_time() - c0  # this session's (a resume: the rest)
         metrics["host_wall_s"] = time.perf_counter() - w0
     if cfg.host_phases:
         hs = SearchConfig(cfg.host_strategy, pitch=cfg.search_pitch, speed=cfg.search_speed)
         c0 = time.process_time()
 
-        def phases(t):
-            r = run_trial(t["g"], t["err"], hs, timeout=cfg.timeout, phase=phase)
-            return {"ok": r.ok, "time": r.time, "removed": r.removed}
+        def phases(group):
+            rs = [run_trial(t["g"], t["err"], hs, timeout=cfg.timeout, phase=phase) for t in group]
+            return [{"ok": r.ok, "time": r.time, "removed": r.removed} for r in rs]
 
-        _resumable(out, "phases", trials, phases)
+        _resumable(cfg, out, "phases", trials, phases)
         metrics["host_phases_cpu_s"] = time.process_time() - c0
     if cfg.mjx:
-        w0, compile_s = time.perf_counter(), 0.0
-        for cat in cfg.categories:
-            sel = [t for t in trials if t["category"] == cat]
-            sel = sel if cfg.mjx_trials is None else sel[: cfg.mjx_trials]
-            for v in sorted({t["g"].name for t in sel}):
-                group = [t for t in sel if t["g"].name == v]
-                batch = MjxBatch(policy, group[0]["g"], [t["err"] for t in group], phase,
-                                 chunk=cfg.mjx_chunk)  # fmt: skip
-                c1 = time.perf_counter()
-                batch._run.lower(batch.d0, batch.st0, float(cfg.t_max)).compile()
-                compile_s += time.perf_counter() - c1
-                outs, _, wall = batch.run(cfg.t_max)
-                for t, o in zip(group, outs, strict=True):
-                    t["mjx"] = o
-                print(f"mjx {cat} {v}: {len(group)} trials, {wall:.1f} s", flush=True)
+        w0, timing = time.perf_counter(), {"compile_s": 0.0, "rollout_s": 0.0}
+
+        def mjx(group):
+            batch = MjxBatch(policy, group[0]["g"], [t["err"] for t in group], phase,
+                             chunk=cfg.mjx_chunk)  # fmt: skip
+            c1 = time.perf_counter()
+            batch.compile(cfg.t_max)
+            timing["compile_s"] += time.perf_counter() - c1
+            outs, _, wall = batch.run(cfg.t_max)
+            timing["rollout_s"] += wall
+            print(f"mjx {group[0]['category']} {group[0]['g'].name}: {len(group)} trials, "
+                  f"rollout {wall:.1f} s", flush=True)  # fmt: skip
+            return outs
+
+        _resumable(cfg, out, "mjx", trials, mjx)
         metrics["mjx_wall_s"] = time.perf_counter() - w0
-        metrics["mjx_compile_s"] = compile_s
+        metrics["mjx_compile_s"] = timing["compile_s"]
+        metrics["mjx_rollout_s"] = timing["rollout_s"]
 
     rows = {k: [] for k in ("category", "variant", "dx_mm", "dy_mm", "dyaw_deg")}
-    plants = [p for p, on in (("host", cfg.host), ("mjx", cfg.mjx), ("phases", cfg.host_phases))
-              if on]  # fmt: skip
+    plants = [p for p in ("host", "mjx", "phases") if any(p in t for t in trials)]
     for p in plants:
         for ph in PHASES6:
             rows[f"{p}_{ph}_ok"], rows[f"{p}_{ph}_s"] = [], []

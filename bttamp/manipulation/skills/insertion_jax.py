@@ -39,7 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from bttamp import bt
-from bttamp.bt import FAILURE, RUNNING, SUCCESS
+from bttamp.bt import FAILURE, IDLE, RUNNING, SUCCESS
 from bttamp.manipulation.knowledge import LockType
 from bttamp.manipulation.skills import insertion_search as srch
 from bttamp.manipulation.skills.insertion_contact import (
@@ -724,6 +724,7 @@ class InsertionPolicy:
         self.compiled = bt.compile(self.tree, self.leaves.table())
         self.table = jax.tree.map(jnp.asarray, self.compiled.tables[0])  # constant, not carried
         self.jit_policy = jax.jit(self.policy)
+        self.jit_stop = jax.jit(self.stop, static_argnums=1)
 
     def spiral_length(self, r: float) -> int:
         """Points of the search spiral for search radius ``r`` m (raises if over ``r_max``)."""
@@ -787,10 +788,20 @@ class InsertionPolicy:
         q_ref = st.q_ref + qd * self.dt
         return q_ref, press, st._replace(q_ref=q_ref, k=st.k + 1)
 
+    def time(self, st: PolicyState):
+        """() float32 s, simulated time of the trial: k dt (the plants' own clocks differ: C
+        MuJoCo sums float64 steps, MJX float32 ones, which drift by ~10 ms over 60 s)."""
+        return st.k.astype(_F32) * jnp.asarray(self.dt, _F32)
+
+    def stop(self, st: PolicyState, t_max: float) -> PolicyState:
+        """Ends the trial (no more ticks: status IDLE) once ``time`` >= ``t_max`` s."""
+        late = (self.time(st) >= t_max - 1e-6) & (st.status == RUNNING)
+        return st._replace(status=jnp.where(late, IDLE, st.status).astype(jnp.int32))
+
     def step(self, obs: PlantObs, st: PolicyState, tick: bool | None = None):
         """One physics step of the policy: ``(ctrl (6,) servo reference, press N, state)``.
 
-        The tree ticks at ``obs.t`` on every ``control_steps``-th call while it runs (host
+        The tree ticks at ``time(st)`` (= ``obs.t``) on every ``control_steps``-th call while it runs (host
         ``run_tree``), then the compliance controller (``InsertionPlant.step``) turns the
         command into the servo reference. ``tick``: None decides with ``lax.cond`` (the host
         path); True/False is the caller's static schedule (the MJX scan), the tick then
@@ -798,11 +809,12 @@ class InsertionPolicy:
         """
         x, lam, depth, st = self.observe(obs, st)
         run = st.status == RUNNING
+        t = self.time(st)
         if tick is None:
             due = (st.k % self.control_steps == 0) & run
-            st = jax.lax.cond(due, lambda s: self._tick(obs.t, x, lam, depth, s), lambda s: s, st)
+            st = jax.lax.cond(due, lambda s: self._tick(t, x, lam, depth, s), lambda s: s, st)
         elif tick:
-            new = self._tick(obs.t, x, lam, depth, st)
+            new = self._tick(t, x, lam, depth, st)
             st = jax.tree.map(lambda a, b: jnp.where(run, a, b), new, st)
         return self._servo(obs, x, lam, st)
 

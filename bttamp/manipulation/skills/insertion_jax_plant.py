@@ -71,7 +71,8 @@ def run_host(policy: InsertionPolicy, g, port_pose, phase=None, t_max: float | N
     f = policy.jit_policy
     leaves = [n for n in policy.tree.nodes if n.type in PHASE_NAMES]
     t0 = time.perf_counter()
-    while bench.time < t_max:
+    while True:
+        st = policy.jit_stop(st, float(t_max)) if int(st.k) % policy.control_steps == 0 else st
         ctrl, press, st = f(c_obs(bench, jids), st)
         if int(st.k) % policy.control_steps == 1:
             if events is not None:
@@ -119,6 +120,7 @@ class MjxBatch:
         self.st0 = jax.tree.map(lambda *a: jnp.stack(a), *sts)
         self.batch = len(benches)
         self._run = jax.jit(self._rollout, static_argnums=(2,))
+        self._exe = None
 
     def _obs(self, d) -> PlantObs:
         return PlantObs(d.time, d.site_xpos[self.tip], d.site_xmat[self.tip], d.sensordata[self.ft_adr],
@@ -144,7 +146,8 @@ class MjxBatch:
         d = d.replace(ctrl=d.ctrl.at[self.act].set(ctrl), xfrc_applied=self._xfrc(d, press))
         return mjx.step(mx, d), st
 
-    def _period(self, mx, d, st):
+    def _period(self, mx, d, st, t_max):
+        st = self.policy.stop(st, t_max)
         d, st = self._phys(mx, d, st, True)
         for _ in range(self.policy.control_steps - 1):
             d, st = self._phys(mx, d, st, False)
@@ -155,24 +158,29 @@ class MjxBatch:
         axes = jax.tree.map(lambda _: None, mx)
         axes = axes.replace(body_pos=0, body_quat=0)
         mxb = mx.replace(body_pos=self.body_pos, body_quat=self.body_quat)
-        period = jax.vmap(self._period, in_axes=(axes, 0, 0))
+        period = jax.vmap(self._period, in_axes=(axes, 0, 0, None))
 
         def chunk(carry):
             d, st = carry
-            return jax.lax.scan(lambda c, _: (period(mxb, *c), None), (d, st), None,
+            return jax.lax.scan(lambda c, _: (period(mxb, *c, t_max), None), (d, st), None,
                                 length=self.chunk)[0]  # fmt: skip
 
         def going(carry):
-            d, st = carry
-            return jnp.any(st.status == RUNNING) & (jnp.max(d.time) < t_max)
+            return jnp.any(carry[1].status == RUNNING)
 
         return jax.lax.while_loop(going, chunk, (d, st))
 
+    def compile(self, t_max: float | None = None) -> None:
+        """Compiles the rollout (the first ``run`` would; this keeps its time apart)."""
+        t_max = float(2 * self.policy.timeout + 1.0 if t_max is None else t_max)
+        if self._exe is None or self._exe[0] != t_max:
+            self._exe = (t_max, self._run.lower(self.d0, self.st0, t_max).compile())
+
     def run(self, t_max: float | None = None):
         """Rolls the batch out; returns (list of outcome dicts, final states, wall s)."""
-        t_max = 2 * self.policy.timeout + 1.0 if t_max is None else t_max
+        self.compile(t_max)
         t0 = time.perf_counter()
-        d, st = self._run(self.d0, self.st0, float(t_max))
+        d, st = self._exe[1](self.d0, self.st0)
         jax.block_until_ready(st.status)
         wall = time.perf_counter() - t0
         outs = [
