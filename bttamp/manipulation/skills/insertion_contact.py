@@ -138,7 +138,10 @@ class PhaseParams:
     miss_shift: float = 0.5
     embed_rate: float = 2.0
     embed_timeout: float = 6.0
-    embed_rot_depth: float = 1.0e-3
+    embed_tilt: float = 0.026
+    embed_wiggle: float = 0.0209
+    wiggle_after: float = 0.25
+    wiggle_freq: float = 1.0
     jam_time: float = 0.1
     stall_time: float = 1.5
     embed_attempts: int = 3
@@ -172,7 +175,7 @@ class PhaseParams:
     edge_sweep: float = 0.0209
     edge_sweep_rate: float = 0.1
     edge_sweep_xy: int = 0
-    edge_yaw_rest: float = 0.02
+    edge_yaw_rest: float = 0.005
 
     def __post_init__(self):
         for f in dataclasses.fields(self):

@@ -127,13 +127,20 @@ class EdgeSearch:
         u = np.zeros(2)
         u[axis] = 1.0
         self._set(obs, "slide", axis=axis, u=u, lost=None, x_sup=obs.x[:2].copy(),
-                  lost_press=False)  # fmt: skip
+                  lost_press=False, n_stuck=0, x_prev=obs.x[:2].copy(), t_prev=obs.t)  # fmt: skip
 
     def _fine(self, obs, resume=False):
         self._set(obs, "fine")
         p = self.p._replace(search_radius=self.k.edge_fine)
         self.inner = self._ph.Search(p, self.mem, self._fine_cfg)
         self.inner.start(obs)
+
+    @property
+    def _rot0(self):
+        """(3,) the orientation to move with off the top: the meet's (the probes' yaw
+        changes stay local to one probe sequence)."""
+        m = self.mem
+        return (m.x_meet if m.x_meet is not None else self.x0)[3:]
 
     @property
     def _dip(self):
@@ -312,8 +319,11 @@ class EdgeSearch:
                 return self._start_probe(obs)
             x_d = self.x_stage.copy()
             lam_d = np.r_[0, k.probe_force, -p.meet_force, 0, 0, 0]
-            kp_x = np.r_[k.kp_pos, 0, 0, k.kp_pos, k.kp_pos, k.kp_weak]
-            kp_f = np.r_[0, 2 * k.kf_lin, k.kf_lin, 0, 0, k.kf_rot]
+            kp_x = np.r_[k.kp_pos, 0, 0, k.kp_pos, k.kp_pos, k.kp_pos]
+            kp_f = np.r_[0, 2 * k.kf_lin, k.kf_lin, 0, 0, 0]
+            if rest:  # yaw yields only against a wall (sliding, a tilted top's friction turns it)
+                x_d[5], kp_x[5], kp_f[5] = obs.x[5], 0.0, k.kf_rot
+                self.x_stage[5] = obs.x[5]
             return ph.Command(x_d, _Z, lam_d, kp_x, kp_f), RUNNING
         if self.stage == "fine":
             if obs.depth - self.ref >= self._dip:  # the lead-in (or more) dropped in
@@ -348,7 +358,23 @@ class EdgeSearch:
             ):  # a transient (the support moved between walls): still SURFACE
                 self.lost = None
                 self.x_sup, self.ref = obs.x[:2].copy(), obs.depth
-            if self.lost is not None:
+            stuck = (
+                self.lost is None
+                and float(obs.lam[:2] @ self.u) >= k.edge_block
+                and self._blocked(obs, self.axis)
+            )  # on the top, yet a wall stops the slide: part of the lead-in caught the hole
+            self.n_stuck = self.n_stuck + 1 if stuck else 0
+            if self.n_stuck >= 3:
+                a = self.axis
+                tgt = obs.x[:2] - self.u * self.b.lead
+                self._log(obs, f"edge search: caught on the hole's far wall along {'xy'[a]}")
+                if a == 1 and np.isnan(self.mem.port_xy[0]):  # y is known: the x slide next
+                    self.mem.port_xy[1] = tgt[1]
+                    tgt[1] += self.b.top_hi[1] - self.b.plug_hi[1] - k.edge_inset
+                    self._set(obs, "lift", target=tgt)
+                else:
+                    self._set(obs, "centre", target=tgt)
+            if self.stage == "slide" and self.lost is not None:
                 along = float((obs.x[:2] - self.lost) @ self.u)
                 blocked = float(obs.lam[:2] @ self.u) >= k.edge_block
                 if blocked and along < 2 * self.b.lead + 5e-4:  # the hole's far wall
@@ -387,11 +413,11 @@ class EdgeSearch:
             if obs.depth <= self.ref - k.recover_lift:
                 self._set(obs, "move", target=self.target)
             else:
-                return ph.lift(obs, self.x_stage[2], self.t_stage, self.x0[3:], k), RUNNING
+                return ph.lift(obs, self.x_stage[2], self.t_stage, self._rot0, k), RUNNING
         if self.stage == "move":
             x_d = self.x_stage.copy()
             x_d[:2] = self.target
-            x_d[3:] = self.x0[3:]
+            x_d[3:] = self._rot0
             if np.linalg.norm(obs.x[:2] - self.target) < 1e-4:
                 self._set(obs, "down")
             return ph.Command(x_d, _Z, _Z, kp, _Z), RUNNING

@@ -396,9 +396,11 @@ def _skipped(path, x0, misses, radius, strategy) -> np.ndarray:
 class Recover(Phase):
     """Start of every Search attempt. First attempt: SUCCESS at once. After a failed attempt
     (a miss, a jam that Deconflict could not clear, or a search failure): lift along +z until
-    the tip is ``recover_lift`` above the mouth (compliant x, y and rotations, so a plug beside
-    a wall slides up along it), then move in x, y to the search pattern point where the search
-    resumes (past the skipped spots) and set ``memory.resume``. FAILURE if the pattern is
+    the tip is ``recover_lift`` above the mouth (compliant x, y, so a plug beside a wall slides
+    up along it; the orientation back to the meet's), then move in x, y to the search pattern
+    point where the search resumes (past the skipped spots) and set ``memory.resume``; after
+    the edge search (no pattern yet, or ``memory.port_xy`` set) back over the meet point,
+    the port located afresh. FAILURE if the pattern is
     exhausted."""
 
     NAME = "Recover"
@@ -408,12 +410,16 @@ class Recover(Phase):
         m = self.mem
         m.attempts += 1
         self.first = m.attempts == 1
+        self.rot0 = (m.x_meet if m.x_meet is not None else self.x0)[3:].copy()  # meet's
         if self.first:
             return
         self.stage, self.target = "lift", None
-        if m.search_x0 is None or m.search_path is None:  # the edge search: locate afresh
+        if m.port_xy is not None or m.search_x0 is None or m.search_path is None:
+            # the edge search: locate afresh, from its last estimate (else the meet point)
+            xy = m.port_xy if m.port_xy is not None else np.full(2, np.nan)
+            base = (m.x_meet if m.x_meet is not None else obs.x)[:2]
+            self.target = np.where(np.isfinite(xy), xy, base).astype(float)
             m.port_xy, m.resume = None, False
-            self.target = (m.x_meet if m.x_meet is not None else obs.x)[:2].copy()
             self.edge = True
             return
         self.edge = False
@@ -445,9 +451,9 @@ class Recover(Phase):
             if obs.depth <= -k.recover_lift:
                 self.stage, self.t_move, self.x_up = "move", obs.t, obs.x.copy()
             else:
-                return lift(obs, self.x0[2], self.t0, self.x0[3:], k), RUNNING
+                return lift(obs, self.x0[2], self.t0, self.rot0, k), RUNNING
         x_d = self.x_up.copy()
-        x_d[:2] = self.target
+        x_d[:2], x_d[3:] = self.target, self.rot0
         if np.linalg.norm(obs.x[:2] - self.target) < 2e-4:
             m.resume, m.missed = not self.edge, False
             return self.done(obs, f"re-centred after {len(m.misses)} miss(es)")
@@ -455,10 +461,10 @@ class Recover(Phase):
 
 
 class Embed(Phase):
-    """Force ramp along -z (compliant x, y and rotations; roll and pitch only once the tip is
-    ``embed_rot_depth`` deeper than where Embed began: on the lead-in alone a compliant plug
-    pivots on its edge and tips over) until depth >= d_kappa - tol and the pressing force >=
-    f_embed; FAILURE (``reason`` starts with "jammed") on a jam; on MISSED
+    """Force ramp along -z (compliant x, y and rotations; roll and pitch within
+    ``embed_tilt`` of the start, held stiffly at that bound beyond: on the lead-in alone a
+    compliant plug can pivot on an edge and tip over) until depth >= d_kappa - tol and the
+    pressing force >= f_embed; FAILURE (``reason`` starts with "jammed") on a jam; on MISSED
     the entry point is recorded as a miss (``memory.misses``)."""
 
     NAME = "Embed"
@@ -470,7 +476,8 @@ class Embed(Phase):
 
     def start(self, obs):
         super().start(obs)
-        self.t_jam, self.best, self.t_best, self.d0 = None, obs.depth, obs.t, obs.depth
+        self.t_jam, self.best, self.t_best = None, obs.depth, obs.t
+        self.t_wig, self.yaw0 = None, float(self.x0[5])
         self.probe = None  # (t_start, direction index, x at the bottom)
 
     def _miss(self, obs, why):
@@ -535,9 +542,33 @@ class Embed(Phase):
         w = k.kp_weak
         kp_x = np.r_[w, w, 0, w, w, w]  # weak pose hold (no drift), force dominates
         kp_f = np.r_[k.kf_lin, k.kf_lin, k.kf_lin, k.kf_rot, k.kf_rot, k.kf_rot]
-        if obs.depth < self.d0 + k.embed_rot_depth:  # shallow: the walls do not hold roll
-            kp_x[3:5], kp_f[3:5] = k.kp_pos, 0.0  # and pitch yet; compliant they tip over
-        return Command(self.x0, _Z, lam_d, kp_x, kp_f), RUNNING
+        x_d = self.x0
+        if k.embed_wiggle > 0 and obs.t - self.t_best > k.wiggle_after:
+            # no progress: the yaw wiggle (a plug wider than 2 c / yaw fits only near the
+            # port's yaw; the wiggle sweeps through it while the force ramp presses)
+            if self.t_wig is None:
+                self.t_wig = obs.t
+                self.mem.log.append((obs.t, self.NAME, f"yaw wiggle at {obs.depth * 1e3:.2f} mm"))
+            x_d = self.x0.copy()
+            ph = 2 * math.pi * k.wiggle_freq * (obs.t - self.t_wig)
+            x_d[5] = self.yaw0 + k.embed_wiggle * math.sin(ph)
+            v_ff = np.r_[0, 0, 0, 0, 0, k.embed_wiggle * 2 * math.pi * k.wiggle_freq * math.cos(ph)]
+            kp_x[5], kp_f[5] = k.kp_pos, 0.0
+        else:
+            if self.t_wig is not None:  # progress again: keep the yaw the wiggle found
+                self.t_wig, self.yaw0 = None, float(obs.x[5])
+                self.x0 = self.x0.copy()
+                self.x0[5] = self.yaw0
+                x_d = self.x0
+            v_ff = _Z
+        dev = obs.x[3:5] - self.x0[3:5]
+        over = np.abs(dev) > k.embed_tilt
+        if over.any():  # roll/pitch compliance saturates: held stiffly at the bound
+            x_d = x_d.copy()
+            x_d[3:5] = self.x0[3:5] + np.clip(dev, -k.embed_tilt, k.embed_tilt)
+            kp_x[3:5] = np.where(over, k.kp_pos, kp_x[3:5])
+            kp_f[3:5] = np.where(over, 0.0, kp_f[3:5])
+        return Command(x_d, v_ff, lam_d, kp_x, kp_f), RUNNING
 
 
 class Deconflict(Phase):

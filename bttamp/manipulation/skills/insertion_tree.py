@@ -3,7 +3,7 @@
 Each phase of ``insertion_phases`` is an action leaf; the state machine's transitions are the
 tree's composition, driven by the classified contact state inside the leaves:
 
-    Insert = Sequence(Meet,
+    Insert = Sequence(Meet | PbvsMeet,
                       RetryUntilSuccessful(Sequence(Recover, Search,
                           RetryUntilSuccessful(Fallback(Embed, ForceFailure(Deconflict)), E)),
                           S),
@@ -47,6 +47,7 @@ _DESCRIPTIONS = {
     "PullTest": "pull to verify the lock",
     "Unlock": "unlock by lock type: screw, twist, tab press, push; null passes",
     "Extract": "pull the plug out of the port (unplug motion)",
+    "PbvsMeet": "PBVS to the visually estimated hole, then the linear meet (eq. 5.11)",
 }
 _STRATEGY = bt.Input("strategy", bt.Str, "spiral", "'spiral', 'lissajous', 'tilt' or 'edge'")
 
@@ -57,6 +58,13 @@ class PhaseLeaf(bt.HostAction):
     PHASE = ""
 
     def _make(self, bb):
+        if self.PHASE == "PbvsMeet":
+            from bttamp.manipulation.skills.insertion_pbvs import PbvsMeet
+
+            if bb.get("sensor") is None:
+                raise ValueError("PbvsMeet needs a hole sensor on the blackboard ('sensor': "
+                                 "insertion_pbvs.make_sensor(bench, PbvsConfig()))")  # fmt: skip
+            return PbvsMeet(bb["params"], bb["memory"], bb["sensor"], bb.get("pbvs"))
         cls = ph.PHASES[self.PHASE]
         if cls is ph.Search:
             import dataclasses
@@ -89,15 +97,16 @@ class PhaseLeaf(bt.HostAction):
         self.plant.command = ph.hold(self.plant.obs().x, self.blackboard["memory"].pressing)
 
 
+_LEAF_NAMES = (*ph.PHASES, "PbvsMeet")
 INSERTION_LEAVES: dict[str, type[PhaseLeaf]] = {
-    name: type(name, (PhaseLeaf,), {"PHASE": name}) for name in ph.PHASES
+    name: type(name, (PhaseLeaf,), {"PHASE": name}) for name in _LEAF_NAMES
 }
 
 
 def insertion_registry() -> bt.Registry:
     """``bt.Registry`` of the phase leaves (``Search`` takes a ``strategy`` port)."""
     reg = bt.Registry()
-    for name in ph.PHASES:
+    for name in _LEAF_NAMES:
         ports = (_STRATEGY,) if name == "Search" else ()
         reg.action(name, *ports, description=_DESCRIPTIONS[name])
     return reg
@@ -112,14 +121,18 @@ def embed_tree(attempts: int = 3) -> bt.Node:
 
 
 def insert_tree(strategy: str = "spiral", attempts: int | None = None,
-                search_attempts: int | None = None) -> bt.Node:  # fmt: skip
-    """The Insert skill (module docstring); attempts default to ``PhaseParams``."""
+                search_attempts: int | None = None, meet: str = "Meet") -> bt.Node:  # fmt: skip
+    """The Insert skill (module docstring); attempts default to ``PhaseParams``; ``meet``:
+    ``"Meet"`` (linear) or ``"PbvsMeet"`` (``insertion_pbvs``: needs ``sensor`` on the
+    blackboard)."""
+    if meet not in ("Meet", "PbvsMeet"):
+        raise ValueError(f"insert_tree: meet={meet!r}; expected 'Meet' or 'PbvsMeet'")
     d = ph.PhaseParams()
     attempts = d.embed_attempts if attempts is None else attempts
     search_attempts = d.search_attempts if search_attempts is None else search_attempts
     attempt = bt.Sequence(bt.Leaf("Recover"), bt.Leaf("Search", strategy=strategy),
                           embed_tree(attempts))  # fmt: skip
-    return bt.Sequence(bt.Leaf("Meet"), bt.RetryUntilSuccessful(attempt, search_attempts),
+    return bt.Sequence(bt.Leaf(meet), bt.RetryUntilSuccessful(attempt, search_attempts),
                        bt.Leaf("Lock"), bt.Leaf("PullTest"), name="Insert")  # fmt: skip
 
 
@@ -128,13 +141,16 @@ def unplug_tree() -> bt.Node:
     return bt.Sequence(bt.Leaf("Unlock"), bt.Leaf("Extract"), name="Unplug")
 
 
-def make_tree(source, plant, params, memory, search=None, record: bool = False) -> bt.HostTree:
+def make_tree(source, plant, params, memory, search=None, record: bool = False,
+              sensor=None, pbvs=None) -> bt.HostTree:  # fmt: skip
     """Builds ``source`` (a node, document or XML text) against ``insertion_registry`` into a
-    ``bt.HostTree`` whose blackboard holds the plant, params, memory and search config."""
+    ``bt.HostTree`` whose blackboard holds the plant, params, memory and search config (and
+    for ``PbvsMeet`` the hole ``sensor`` and its ``PbvsConfig``)."""
     if isinstance(source, str):
         source = bt.parse_xml(source)
     tree = bt.build(source, insertion_registry())
-    bb = {"plant": plant, "params": params, "memory": memory, "search": search}
+    bb = {"plant": plant, "params": params, "memory": memory, "search": search,
+          "sensor": sensor, "pbvs": pbvs}  # fmt: skip
     return bt.HostTree(tree, INSERTION_LEAVES, blackboard=bb, record=record)
 
 

@@ -44,17 +44,31 @@ class TrialResult(NamedTuple):
 
 
 def run_trial(g, port_pose, search: SearchConfig | None = None, bench: BenchConfig | None = None,
-              timeout: float = 60.0, phase=None) -> TrialResult:  # fmt: skip
+              timeout: float = 60.0, phase=None, pbvs=None) -> TrialResult:  # fmt: skip
     """Runs Insert then Unplug for connector variant ``g`` with the true port at ``port_pose``
     (6,) in the estimated hole frame (m, rad). ``phase``: ``PhaseParams`` or overrides; the
-    pull-test travel limit comes from ``g``'s lock geometry (``pull_travel``)."""
+    pull-test travel limit comes from ``g``'s lock geometry (``pull_travel``). ``pbvs``: an
+    ``insertion_pbvs.PbvsConfig`` for the PBVS Meet (the bench gets its camera and marker),
+    None for the linear Meet."""
+    import dataclasses
+
     p = params_from_entry(connector_entry(g), phase, travel=pull_travel(g), bounds=edge_bounds(g))
+    if pbvs is not None and pbvs.sensor == "camera":
+        bench = dataclasses.replace(bench or BenchConfig(), marker=True)
     plant = InsertionPlant(make_bench(g, np.asarray(port_pose, float), bench))
+    sensor = None
+    if pbvs is not None:
+        from bttamp.manipulation.skills.insertion_pbvs import make_sensor
+
+        sensor = make_sensor(plant.bench, pbvs)
     mem = InsertionMemory()
     strategy = "spiral" if search is None else search.strategy
-    tree = make_tree(insert_tree(strategy, p.phase.embed_attempts, p.phase.search_attempts),
-                     plant, p, mem, search)  # fmt: skip
+    meet = "Meet" if pbvs is None else "PbvsMeet"
+    tree = make_tree(insert_tree(strategy, p.phase.embed_attempts, p.phase.search_attempts, meet),
+                     plant, p, mem, search, sensor=sensor, pbvs=pbvs)  # fmt: skip
     inserted = run_tree(tree, plant, timeout) == SUCCESS
+    if sensor is not None:
+        sensor.close()
     t_removal = plant.time
     removed = False
     if inserted:

@@ -30,6 +30,7 @@ frame is part of the connector model (known), so its PnP pose in the camera give
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import mujoco
@@ -103,13 +104,18 @@ def _start_height(g: ac.ConnectorGeometry) -> float:
     return mouth_height(g) + 0.005
 
 
+@functools.cache
+def _marker_cells() -> int:
+    from bttamp.sim import arm_markers
+
+    return arm_markers.marker_image(MARKER_DICT, MARKER_ID)[1]
+
+
 def marker_pose(g: ac.ConnectorGeometry) -> np.ndarray:
     """(3,) position, m, of the port marker's frame (centre of its printed face, axes those of
     the port frame) in the port frame: on the panel (``PORT_FOOT`` below the face), beside the
     port's -y wall (BNC: its base) with a ``MARKER_GAP`` gap."""
-    from bttamp.sim import arm_markers
-
-    _, cells = arm_markers.marker_image(MARKER_DICT, MARKER_ID)
+    cells = _marker_cells()
     half = 0.5 * MARKER_SIZE * (cells + 2) / cells  # quiet zone included
     hy = 0.5 * g.width + 0.006 if g.category == "bnc" else ac._port_half_extent(g)[1]
     return np.array([0.0, -(hy + MARKER_GAP + half), -ac.PORT_FOOT + 1e-5])
