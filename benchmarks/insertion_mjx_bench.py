@@ -44,9 +44,12 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from bttamp.manipulation.skills.insertion_contact import diagonal
-from bttamp.manipulation.skills.insertion_world import make_bench
-from bttamp.sim.arm_connectors import CATEGORIES, connector_variants
+from bttamp.experiments.insertion_mjx import xmlschema_fallback
+
+xmlschema_fallback()  # the GPU wheels lack xmlschema (never used here)
+from bttamp.manipulation.skills.insertion_contact import diagonal  # noqa: E402
+from bttamp.manipulation.skills.insertion_world import make_bench  # noqa: E402
+from bttamp.sim.arm_connectors import CATEGORIES, connector_variants  # noqa: E402
 
 
 def main() -> None:

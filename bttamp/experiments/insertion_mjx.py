@@ -55,6 +55,27 @@ class Config(ExperimentConfig):
     import_dirs: list[str] = []  # run folders whose <plant>_trials.jsonl merge in (e.g. a GPU run)
 
 
+def xmlschema_fallback() -> None:
+    """The GPU nodes' wheels (``scripts/gpu_wheels.sh``) lack ``xmlschema``, which
+    ``manipulation.knowledge`` imports for validating knowledge-cell XML; the insertion runs
+    never validate XML, so when it is missing a stand-in whose ``XMLSchema`` raises on use lets
+    the import through. Call before importing ``bttamp.manipulation``."""
+    import importlib.util
+    import sys
+    import types
+
+    if "xmlschema" in sys.modules or importlib.util.find_spec("xmlschema") is not None:
+        return
+
+    class XMLSchema:  # noqa: D101
+        def __init__(self, *a, **k):
+            raise ImportError("xmlschema is not installed (GPU wheels): cannot validate XML")
+
+    mod = types.ModuleType("xmlschema")
+    mod.XMLSchema = XMLSchema
+    sys.modules["xmlschema"] = mod
+
+
 def _load(path, done) -> None:
     if path.is_file():
         for line in path.read_text().splitlines():
@@ -127,6 +148,7 @@ def _stats(rows, cat, plant, phase):
 
 
 def run(cfg: Config, out: RunDir) -> dict:
+    xmlschema_fallback()
     import jax
 
     from bttamp.manipulation.skills.insertion_contact import diagonal, phase_params
