@@ -110,6 +110,11 @@ class WalkingConfig:
     # Passivity law gains (eq. 4.17 k_P,pc, k_D,pc; eq. 3.8 order); None: kp / kd above.
     passivity_kp: tuple[float, ...] | None = None
     passivity_kd: tuple[float, ...] | None = None
+    # Passivity: bound on the stance hip-yaw torque (joint side, N m; None: motor limit
+    # only). The menagerie foot is a capsule on a condim-3 floor: two contact points, no
+    # torsional friction, so the floor resists a yaw moment of at most ~mu N * 0.08 m
+    # (~25 N m in single stance); the reduced model holds the foot's yaw rigidly (eq. 4.11).
+    passivity_stance_yaw_limit: float | None = None
     pd_feedforward: float = 0.0  # PD law: scale of the Mbar qdd_r feedforward (not eq. 3.10)
 
     def __post_init__(self):
@@ -392,6 +397,9 @@ def make_walking_controller(
             # qdd_r from ydd_d = J_y qdd_a + Jdot_y qdot_a (without passivity_jdot: J_y qdd_a).
             qdd_r = solve(ddy_d - jdot_qd) if cfg.passivity_jdot else solve(ddy_d)
             tau = passivity_torque(red, mbar_rate, qdd_r, e_q, de_q, kp_pc, kd_pc)  # eq. 4.17
+            if cfg.passivity_stance_yaw_limit is not None:
+                lim_yaw = cfg.passivity_stance_yaw_limit
+                tau = tau.at[1].set(jnp.clip(tau[1], -lim_yaw, lim_yaw))
         acts = controlled_actuators(idx, st)
         raw = jnp.zeros(model.nu).at[acts].set(tau / gear[acts])
         ctrl = jnp.clip(raw, lo, hi)
