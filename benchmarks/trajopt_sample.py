@@ -5,8 +5,8 @@ order plus 4 it found infeasible (stall stops), all cold-started as the library 
 candidate it prints the verdict (and whether it agrees with ``results/gait_library/full``),
 IPOPT iterations, CPU s of the whole candidate (initial guess + solve, this process, all
 threads) and IPOPT's split: Hessian, constraint Jacobian, the rest (linear solver and IPOPT).
-With ``--trace`` it also records, per iteration, the largest constraint violation (the
-stall-stop criterion) and the cost, to see where feasibility is reached.
+``--rows`` picks other positions (e.g. the full run's stall stops with ``--set stall_iter=0``,
+to check whether they are truly infeasible).
 
   MENAGERIE_ROOT=/work/shared/menagerie OPENBLAS_NUM_THREADS=1 \\
     .venv/bin/python benchmarks/trajopt_sample.py [--ipopt name=value ...] [--n 20]
@@ -54,7 +54,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--n", type=int, default=20, help="first n of the sample")
     ap.add_argument("--ipopt", nargs="*", default=[], help="extra IPOPT options name=value")
     ap.add_argument("--set", nargs="*", default=[], help="OWSConfig fields name=value")
-    ap.add_argument("--trace", action="store_true", help="per-iteration violation and cost")
+    ap.add_argument("--rows", type=int, nargs="*", help="these solving-order positions instead")
     a = ap.parse_args(argv)
     rows = list(csv.DictReader(FULL.open()))
     cfg = Config(crossed_limit=-1, wide_limit=-1)
@@ -69,7 +69,7 @@ def main(argv=None) -> dict:
     build = time.process_time() - c0
     print(f"build {build:.1f} CPU s; config {fields} ipopt {dict(extra)}", flush=True)
     out = {"cpu": [], "iter": [], "agree": [], "feasible": [], "hess": [], "jac": []}
-    for i in sample(rows)[: a.n]:
+    for i in a.rows if a.rows else sample(rows)[: a.n]:
         tr = cands[i].transition
         c0 = time.process_time()
         sol = prob.solve(tr)

@@ -48,6 +48,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--n", type=int, default=0, help="first n primitives only (0: all)")
     ap.add_argument("--batch", type=int, default=0, help="primitives per vmapped call (0: all)")
     ap.add_argument("--law", default="pd", choices=("pd", "passivity"))
+    ap.add_argument("--gait-height", action="store_true",
+                    help="keep WalkingConfig's hip/CoM heights (default: the primitive's)")  # fmt: skip
     a = ap.parse_args(argv)
     import jax
 
@@ -60,7 +62,8 @@ def main(argv=None) -> dict:
         inputs = {k: v[: a.n] for k, v in inputs.items()}
     k = len(inputs["row"])
     t0, c0 = time.perf_counter(), time.process_time()
-    end = tr.track_primitives(inputs, walking=WalkingConfig(law=a.law), batch=a.batch)
+    end = tr.track_primitives(inputs, walking=WalkingConfig(law=a.law), batch=a.batch,
+                              match_height=not a.gait_height)  # fmt: skip
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     v = tr.track_verdict(end, inputs)
     out = pathlib.Path(os.environ.get("OUT") or ROOT / "results" / "gait_library_track")
@@ -74,6 +77,7 @@ def main(argv=None) -> dict:
         "pos_err_abs_median_m": np.median(np.abs(v["pos_err"]), axis=0).tolist(),
         "vel_err_abs_median_mps": np.median(np.abs(v["vel_err"]), axis=0).tolist(),
         "wall_s": wall, "cpu_s": cpu, "law": a.law, "batch": a.batch or k,
+        "match_height": not a.gait_height,
         "device": str(jax.devices()[0]), "inputs": str(a.inputs),
     }  # fmt: skip
     (out / "track_metrics.json").write_text(json.dumps(metrics, indent=1))

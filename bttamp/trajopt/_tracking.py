@@ -263,7 +263,9 @@ def track_verdict(end: dict, inputs: dict, config: TrackConfig | None = None) ->
 
 
 # ------------------------------------------------------------------ MJX stage
-def track_primitives(inputs: dict, env=None, walking=None, batch: int = 0) -> dict:
+def track_primitives(
+    inputs: dict, env=None, walking=None, batch: int = 0, match_height: bool = True
+) -> dict:
     """Tracks every primitive of ``inputs`` in batched MJX; returns the ``end`` dict of
     ``track_verdict`` (numpy, leading axis k; ``td_pos`` is the *first* touch-down point, NaN
     if none) plus ``time`` (k,) s of each end record and ``last_td`` (k, 3) m, the latest.
@@ -280,6 +282,10 @@ def track_primitives(inputs: dict, env=None, walking=None, batch: int = 0) -> di
       env: a ``bttamp.sim.CassieEnv`` (default: its default config, 2 kHz control).
       walking: base ``bttamp.control.WalkingConfig`` (default: PD law).
       batch: primitives per vmapped call (0: all at once).
+      match_height: the controller's ``hip_height`` and ``com_height`` are the primitive's at
+        its start (stance hip and CoM above the stance foot) instead of the walking gait's
+        0.87 / 0.85 m (the TO apex keeps the CoM at 0.89 m: crouching to 0.87 m hip height
+        would turn height into forward speed).
     """
     import jax
     import jax.numpy as jnp
@@ -304,15 +310,21 @@ def track_primitives(inputs: dict, env=None, walking=None, batch: int = 0) -> di
     idx = make_walking_controller(env.mj_model, env.sys, base, dt).indices
 
     def one(qpos, qvel, stance, target, durations, end_vel, end_tick):
-        cfg = dataclasses.replace(base, step_period=2.0 * durations[1])
+        data = mjx.forward(env.sys, state0.pipeline_state.data.replace(qpos=qpos, qvel=qvel))
+        kin = cassie_kinematics(idx, data)
+        foot_z = kin.foot_pos[stance, 2]
+        cfg = dataclasses.replace(
+            base,
+            step_period=2.0 * durations[1],
+            hip_height=kin.hip_pos[stance, 2] - foot_z if match_height else base.hip_height,
+            com_height=kin.com[2] - foot_z if match_height else base.com_height,
+        )
         follow = make_walking_controller(
             env.mj_model, env.sys, dataclasses.replace(cfg, freeze_phase=0.0), dt
         )
         free = make_walking_controller(env.mj_model, env.sys, cfg, dt)
-        data = mjx.forward(env.sys, state0.pipeline_state.data.replace(qpos=qpos, qvel=qvel))
         sim = state0.pipeline_state.replace(data=data)
         ws = follow.init(data, 0)._replace(stance=stance, duration=durations[0], target=target)
-        kin = cassie_kinematics(idx, data)
         ws = ws._replace(swing_start=kin.foot_pos[1 - stance])
         cmd = WalkCommand(velocity=end_vel.astype(jnp.float32), heading=jnp.zeros(()))
         st = state0.replace(pipeline_state=sim)
