@@ -48,6 +48,7 @@ class Config(ExperimentConfig):
     host: bool = True  # the JAX policy on the C-MuJoCo bench
     host_phases: bool = False  # also the host phases (insertion_trial) on the same trials
     host_strategy: Literal["spiral", "edge"] = "spiral"  # their search strategy
+    host_trials: int | None = None  # per category, the first ones (None: all); the same trials
     mjx: bool = False  # the JAX policy on the MJX bench, batched per variant
     mjx_trials: int | None = None  # per category, the first ones (None: all)
     mjx_chunk: int = 100  # control periods per scan chunk
@@ -115,10 +116,11 @@ def _resumable(cfg, out, plant, trials, fn) -> None:
 
 
 def _groups(cfg, trials, plant):
-    """Host plants: one trial at a time; MJX: per category the first ``mjx_trials``, one group
-    (one batched rollout) per connector variant."""
+    """Host plants: one trial at a time, per category the first ``host_trials``; MJX: per
+    category the first ``mjx_trials``, one group (one batched rollout) per connector variant."""
     if plant != "mjx":
-        return [[t] for t in trials]
+        n = cfg.host_trials
+        return [[t] for t in trials if n is None or t["index"] < n]
     out = []
     for cat in cfg.categories:
         sel = [t for t in trials if t["category"] == cat]

@@ -148,10 +148,9 @@ class MjxBatch:
 
     def _period(self, mx, d, st, t_max):
         st = self.policy.stop(st, t_max)
-        d, st = self._phys(mx, d, st, True)
-        for _ in range(self.policy.control_steps - 1):
-            d, st = self._phys(mx, d, st, False)
-        return d, st
+        d, st = self._phys(mx, d, st, True)  # the tick, then control_steps - 1 servo steps
+        servo = lambda c, _: (self._phys(mx, *c, False), None)  # noqa: E731
+        return jax.lax.scan(servo, (d, st), None, length=self.policy.control_steps - 1)[0]
 
     def _rollout(self, d, st, t_max: float):
         mx = self.mx
