@@ -263,3 +263,33 @@ def test_host_path_jax_policy_inserts(policy):
     assert ref.removed
     for ph in ("Meet", "Search", "Embed", "Lock", "Unlock", "Unplug"):
         assert abs(out["time"][ph] - ref.time[ph]) < 0.1, (ph, out["time"][ph], ref.time[ph])
+
+
+def test_plant_readout_matches_bench(policy):
+    """What the policy reads from a bench equals the bench's own read-out (insertion_world):
+    the TCP pose (rotation vector from the site matrix), the tared wrench in the hole frame, the
+    TCP Jacobian (mj_jacSite), and the MJX tab press equals ``press_tab``'s xfrc_applied."""
+    import mujoco
+    from mujoco import mjx
+
+    from bttamp.manipulation.skills.insertion_jax_plant import MjxBatch, c_obs, trial_params
+    from bttamp.manipulation.skills.insertion_world import make_bench
+
+    g = connector_variants("rj45")[0]
+    b = make_bench(g, np.r_[1e-3, -2e-3, 0, 0.01, -0.02, 0.03])
+    b.tare()  # as InsertionPlant; the policy tares in init
+    _, conn = trial_params(policy, g)
+    st = policy.init(conn, c_obs(b), b.q_ref)
+    b.data.qpos[b.qadr] = b.q0 + np.r_[2e-3, -1e-3, -4e-3, 0.05, -0.04, 0.6]  # press into the port
+    mujoco.mj_forward(b.model, b.data)
+    x, lam, depth, _ = policy.observe(c_obs(b), st._replace(k=jnp.int32(1), lam=jnp.zeros(6)))
+    np.testing.assert_allclose(np.asarray(x), b.pose(), atol=2e-6)
+    np.testing.assert_allclose(np.asarray(lam), policy.alpha * b.wrench(), rtol=1e-4, atol=1e-4)
+    assert abs(float(depth) - b.depth()) < 1e-7
+    np.testing.assert_allclose(np.asarray(ij.tcp_jacobian(c_obs(b))), b.jacobian(), atol=1e-6)
+    # the finger on the RJ45 tab: MJX port of press_tab
+    b.press_tab(3.0)
+    batch = MjxBatch.__new__(MjxBatch)
+    batch.tab, batch.plug, batch.press = b.tab, b.plug, b.press
+    xf = batch._xfrc(mjx.put_data(b.model, b.data), jnp.float32(3.0))
+    np.testing.assert_allclose(np.asarray(xf), b.data.xfrc_applied, atol=1e-6)

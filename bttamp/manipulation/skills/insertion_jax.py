@@ -67,6 +67,7 @@ __all__ = [
     "jax_registry",
     "rotvec",
     "spiral_path",
+    "tcp_jacobian",
 ]
 
 PHASE_NAMES = tuple(PHASES)  # Meet Recover Search Embed Deconflict Lock PullTest Unlock Extract
@@ -678,6 +679,16 @@ class PlantObs(NamedTuple):
     anchor: jax.Array
 
 
+def tcp_jacobian(obs: PlantObs):
+    """(6, 6) TCP twist (linear, angular) per hand joint velocity, as ``mj_jacSite``: slides
+    hx hy hz move the tip along their axes, hinges hrx hry hrz turn it about their anchors."""
+    ax, an = jnp.asarray(obs.axis, _F32), jnp.asarray(obs.anchor, _F32)
+    p = jnp.asarray(obs.tip_pos, _F32)
+    lin = jnp.concatenate([ax[:3], jnp.cross(ax[3:], p[None] - an[3:])])  # (6 joints, 3)
+    rot = jnp.concatenate([jnp.zeros((3, 3), _F32), ax[3:]])
+    return jnp.concatenate([lin.T, rot.T])
+
+
 class PolicyState(NamedTuple):
     """The scan carry of one trial: bt (``bt.BTState``), bb (blackboard dict), q_ref (6,)
     servo reference, lam (6,) filtered wrench, bias (6,) F/T tare, k () physics step count,
@@ -779,11 +790,7 @@ class InsertionPolicy:
         x_d, v_ff, lam_d, kp_x, kp_f, press = c[:6], c[6:12], c[12:18], c[18:24], c[24:30], c[30]
         pi = kp_x * (x_d - x) + kp_f * (lam_d - lam) + v_ff  # (5.6), (5.8), (5.9)
         pi = jnp.clip(pi, -self.v_max, self.v_max)
-        ax, an = jnp.asarray(obs.axis, _F32), jnp.asarray(obs.anchor, _F32)
-        p = jnp.asarray(obs.tip_pos, _F32)
-        lin = jnp.concatenate([ax[:3], jnp.cross(ax[3:], p[None] - an[3:])])  # (6 joints, 3)
-        rot = jnp.concatenate([jnp.zeros((3, 3), _F32), ax[3:]])
-        J = jnp.concatenate([lin.T, rot.T])  # (6 twist, 6 joints), as mj_jacSite
+        J = tcp_jacobian(obs)
         qd = jnp.linalg.solve(J + 1e-9 * jnp.eye(6), pi)  # speedj
         q_ref = st.q_ref + qd * self.dt
         return q_ref, press, st._replace(q_ref=q_ref, k=st.k + 1)
