@@ -13,10 +13,17 @@ kinematics back to the joint frames" of §3.4.1), then either
 motor torque ``u = tau / gear`` clipped to the motor limits (saturation counted).
 The stance foot motor gets zero torque.
 
+The ALIP footstep uses eq. 4.8 (vertical CoM velocity, ``alip_vz``); the swing curves run
+slower than the step phase (``swing_phase_scale``) so that touch-down comes at the planned T.
+
 Not in the thesis: the footstep planners see ``command + v_int``, where ``v_int`` integrates
 the heading-frame CoM speed error (``speed_integral_gain``, clipped to
-``speed_integral_limit``), so the mean speed meets the command despite the early
-touch-downs (about 0.8 T) that the ALIP prediction does not model.
+``speed_integral_limit``), so the mean speed meets the command despite what the ALIP
+prediction does not model (session 3, MJX: it settles at 0.1-0.15 m/s at 1.5 m/s, about 0
+at 0.5 m/s; session 2, with touch-downs at 0.83 T, it sat at its 0.3 m/s clip from 1 m/s).
+Also not in the thesis: the step period shortens with the commanded speed
+(``step_period_slope``). Optional and off by default: a PD feedforward ``Mbar qdd_r``
+(``pd_feedforward``; at 1 it fell at 1.5 m/s and tripled the peak-to-valley at 1.25 m/s).
 """
 
 from __future__ import annotations
@@ -65,20 +72,30 @@ class WalkingConfig:
 
     law: Literal["pd", "passivity"] = "pd"
     footstep: Literal["alip", "heuristic"] = "alip"
-    step_period: float = 0.35  # T at zero commanded speed, s
+    step_period: float = 0.42  # T at zero commanded speed, s
     # Not in the thesis: T = step_period + step_period_slope |v_x command| (clipped to
-    # [0.25, 0.5] s), the duration of each new step and the ALIP's T for the next one.
-    step_period_slope: float = 0.0  # s per m/s
-    step_width: float = 0.26  # W, lateral foot distance, m
+    # [0.25, 0.5] s), the duration of each new step and the ALIP's T for the next one:
+    # 0.40 / 0.39 s at 0.4 / 0.6 m/s, 0.345 s at 1.5 m/s. Session 3, MJX: T = 0.35 s gave a
+    # peak-to-valley CoM velocity of 0.057-0.060 m/s at 0.5 m/s, T = 0.4 s 0.074 / 0.084 at
+    # 0.4 / 0.6 m/s (thesis 0.07-0.1), T = 0.45 s 0.090 / 0.112; 1.5 m/s walked at 0.35 s.
+    step_period_slope: float = -0.05  # s per m/s
+    # W, lateral foot distance, m. 0.26 m fell at 1.5 m/s in MJX (session 3: the lateral
+    # orbit widened to 0.37 m within 9 s); 0.2 m walked 20 s there, 0.19 m measured.
+    step_width: float = 0.2
     first_step_fraction: float = 0.5  # the first step (from standing) lasts this many T
     com_height: float = 0.85  # ALIP h, m
     hip_height: float = 0.87  # stance hip point above the stance foot point, m
     freeze_phase: float = 0.85  # the footstep target is held from this phase on
     torso_pitch: float = 0.0  # desired pelvis pitch, rad (+ nose down)
     swing_clearance: float = 0.09  # swing apex height, m
-    touchdown_depth: float = 0.02  # swing curve ends this far below the ground, m
+    touchdown_depth: float = 0.0  # swing curve ends this far below the ground, m
     touchdown_phase: float = 0.55  # earliest phase at which contact ends the step
-    swing_phase_scale: float = 1.0  # swing curves run at this times the step phase (<= 1)
+    # The swing curves run at this times the step phase, so that the foot reaches the ground
+    # at s ~ 1 (contact within contact_height at curve phase ~0.92). At 1.0 with
+    # touchdown_depth 0.02 the steps ended at 0.83 T (session 2): the ALIP footstep assumed
+    # T and placed the foot too far ahead, speed error -0.085 / -0.18 at 1.0 / 1.25 m/s.
+    # Session 3, MJX: 0.92 with depth 0 ends the steps at 0.342-0.345 s (T = 0.35).
+    swing_phase_scale: float = 0.92
     max_phase: float = 1.25  # the step ends here even without contact
     contact_height: float = 0.004  # lowest capsule point below this is contact, m
     heuristic_gain: float = 0.15  # velocity feedback of the heuristic footstep, s
@@ -94,9 +111,10 @@ class WalkingConfig:
     alip_mean_speed: bool = True  # ALIP targets the step-average speed (else end-of-step)
     # Weight of the CoM vertical velocity in the eq. 4.7-4.8 footstep (0: eq. 4.3/4.5; 1: eq.
     # 4.8 with the current v_z standing in for v_z(T_k^-)).
-    alip_vz: float = 0.0
+    # Session 3, MJX, 1.5 m/s: with 1 the speed integral settled at 0.14 m/s, with 0 at 0.25.
+    alip_vz: float = 1.0
     speed_integral_gain: float = 0.5  # 1/s, integral of the heading-frame CoM speed error
-    speed_integral_limit: float = 0.3  # m/s, clip of that integral (added to the command)
+    speed_integral_limit: float = 0.5  # m/s, clip of that integral (added to the command)
     ik_damping: float = 1e-6  # Tikhonov term of the output-to-joint map
     rigid_outputs: bool = True  # leg outputs on the motor side (springs relaxed)
     # Passivity qdd_r with Jdot_y qdot (output curvature). Off: measured no better (C plant,

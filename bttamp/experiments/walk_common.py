@@ -22,22 +22,59 @@ __all__ = ["WalkingSection", "batched_walks", "split_log"]
 
 
 class WalkingSection(Section):
-    """Walking controller settings (see :class:`bttamp.control.WalkingConfig`)."""
+    """Walking controller settings (see :class:`bttamp.control.WalkingConfig`).
+
+    A field left at None takes the ``WalkingConfig`` default (one place for the defaults).
+    """
 
     law: Literal["pd", "passivity"] = "pd"
     footstep: Literal["alip", "heuristic"] = "alip"
-    step_period: float = pydantic.Field(0.35, gt=0)  # s
-    step_width: float = pydantic.Field(0.26, gt=0)  # m
-    torso_pitch: float = 0.0  # rad, + nose down
-    max_step: float = pydantic.Field(0.65, gt=0)  # m
-    speed_integral_gain: float = pydantic.Field(0.5, ge=0)  # 1/s
+    step_period: float | None = pydantic.Field(None, gt=0)  # s, T at zero speed
+    step_period_slope: float | None = None  # s per m/s of commanded speed
+    step_width: float | None = pydantic.Field(None, gt=0)  # m
+    torso_pitch: float | None = None  # rad, + nose down
+    max_step: float | None = pydantic.Field(None, gt=0)  # m
+    swing_phase_scale: float | None = pydantic.Field(None, gt=0, le=1)
+    alip_vz: float | None = None  # weight of v_z in eq. 4.7-4.8
+    speed_integral_gain: float | None = pydantic.Field(None, ge=0)  # 1/s
+    speed_integral_limit: float | None = pydantic.Field(None, ge=0)  # m/s
 
     def walking_config(self, **override):
         from bttamp.control import WalkingConfig
 
         fields = {f.name for f in dataclasses.fields(WalkingConfig)}
-        kw = {k: v for k, v in self.model_dump().items() if k in fields}
+        kw = {k: v for k, v in self.model_dump().items() if k in fields and v is not None}
         return WalkingConfig(**{**kw, **override})
+
+
+class _SelectController:
+    """The walking controller of ``envs[i]`` for the robots whose ``info["config_index"] == i``.
+
+    Every controller runs each tick (under ``vmap`` a per-robot ``lax.switch`` is a select
+    anyway) and one inner environment step follows, so several control laws share one batched
+    rollout and one compile: on a GPU, where a small batch costs about as much as one robot,
+    this halves the sweep's wall time against one rollout per law.
+    """
+
+    def __init__(self, envs):
+        self.envs, self.env, self.dt = envs, envs[0].env, envs[0].dt
+        self.controller = envs[0].controller
+
+    def reset(self, rng, *args):
+        return self.envs[0].reset(rng, *args)
+
+    def step(self, state, action):
+        from bttamp.control import WalkCommand
+
+        command = WalkCommand(velocity=action[:2], heading=action[2])
+        data, walk = state.pipeline_state.data, state.info["walk"]
+        outs = [e.controller.step(walk, data, command) for e in self.envs]
+        which = state.info["config_index"]
+        ctrl, walk = jax.tree.map(
+            lambda *xs: jnp.select([which == i for i in range(len(xs))], xs), *outs
+        )
+        state = self.env.step(state, ctrl)
+        return state.replace(info={**state.info, "walk": walk, "command": action})
 
 
 def batched_walks(
@@ -49,16 +86,19 @@ def batched_walks(
     duration_s: float,
     record_every: int,
     reset_args: Callable[[jax.Array], tuple] | None = None,
+    config_index: np.ndarray | None = None,
 ):
     """Walks a batch: robot i follows ``schedule(time, params[i])`` from seed ``seeds[i]``.
 
     Args:
       inner_env: a ``CassieEnv`` or a wrapper of it (e.g. ``PushWrapper``).
-      walking_config: a ``WalkingConfig``.
+      walking_config: a ``WalkingConfig``, or a sequence of them with ``config_index``.
       schedule: (time s, params row) -> (3,) command (v_x, v_y, heading).
       params: (batch, k) schedule parameters.
       seeds: (batch,) integer seeds of the environment resets.
       reset_args: optional params row -> extra arguments of ``inner_env.reset``.
+      config_index: (batch,) int, robot i runs ``walking_config[config_index[i]]`` (all the
+        controllers in one rollout, see ``_SelectController``).
 
     Returns:
       ``WalkLog`` of NumPy arrays with leading axes (batch, records).
@@ -66,18 +106,34 @@ def batched_walks(
     from bttamp.control import WalkingEnv, command_policy, walk_record
     from bttamp.sim.rollout import rollout
 
-    env = WalkingEnv(inner_env, walking_config)
+    if config_index is None:
+        env = WalkingEnv(inner_env, walking_config)
+        config_index = np.zeros(len(seeds), np.int32)
+    else:
+        if len(config_index) != len(seeds) or not 0 <= min(config_index) <= max(config_index) < len(
+            walking_config
+        ):
+            raise ValueError(
+                f"walk_common.batched_walks: config_index {list(config_index)} must give one "
+                f"index in [0, {len(walking_config)}) per robot ({len(seeds)})"
+            )
+        env = _SelectController([WalkingEnv(inner_env, c) for c in walking_config])
     record = walk_record(env)
     steps = int(round(duration_s / env.dt))
     steps -= steps % record_every
 
-    def one(p, seed):
+    def one(p, seed, which):
         args = () if reset_args is None else reset_args(p)
         state = env.reset(jax.random.PRNGKey(seed), *args)
+        state = state.replace(info={**state.info, "config_index": which})
         policy = command_policy(lambda t: schedule(t, p))
         return rollout(env, policy, state, None, steps, record, record_every)[2]
 
-    out = jax.jit(jax.vmap(one))(jnp.asarray(params, jnp.float32), jnp.asarray(seeds, jnp.uint32))
+    out = jax.jit(jax.vmap(one))(
+        jnp.asarray(params, jnp.float32),
+        jnp.asarray(seeds, jnp.uint32),
+        jnp.asarray(config_index, jnp.int32),
+    )
     return jax.tree.map(np.asarray, out)
 
 

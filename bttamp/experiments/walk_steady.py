@@ -68,7 +68,8 @@ def run(cfg: Config, out: RunDir) -> dict:
     for b, v in enumerate(speeds):
         one = split_log(log, b)
         summary = walk_summary(one, cfg.settle_s)
-        period = wcfg.step_period
+        # The controller's T at this command (step_period_slope schedules it with speed).
+        period = float(np.clip(wcfg.step_period + wcfg.step_period_slope * abs(v), 0.25, 0.5))
         plan = lip_orbit_velocity(v, one.t_step, period, wcfg.com_height)
 
         def ptv(T, v=v):
@@ -88,14 +89,13 @@ def run(cfg: Config, out: RunDir) -> dict:
         axes[0].plot(one.time, np.where(one.time > cfg.ramp_s, plan, np.nan), "--",
                      color=line.get_color(), lw=0.8)  # fmt: skip
         keep = one.time > cfg.settle_s
-        phase = np.clip(one.t_step[keep] / wcfg.step_period, 0, 1)
+        phase = np.clip(one.t_step[keep] / period, 0, 1)
         vx = one.com_vel[keep, 0]
         which = np.digitize(phase, phase_bins) - 1
         mean = [vx[which == i].mean() if (which == i).any() else np.nan for i in range(20)]
         centres = 0.5 * (phase_bins[1:] + phase_bins[:-1])
         axes[1].plot(centres, mean, "o-", color=line.get_color(), label=f"measured {v:g} m/s")
-        axes[1].plot(centres, lip_orbit_velocity(v, centres * wcfg.step_period,
-                                                 wcfg.step_period, wcfg.com_height),
+        axes[1].plot(centres, lip_orbit_velocity(v, centres * period, period, wcfg.com_height),
                      "--", color=line.get_color(), label=f"plan {v:g} m/s")  # fmt: skip
     axes[0].set_xlabel("time (s)")
     axes[0].set_ylabel("CoM v_x (m/s)")

@@ -1,6 +1,7 @@
 """Speed sweep, PD against passivity, both with ALIP footsteps (thesis Fig. 4.5 left).
 
-For each control law one batched rollout (``jax.vmap`` over speeds x seeds) of
+One batched rollout (``jax.vmap`` over laws x speeds x seeds, every law's controller in
+the one compile, ``walk_common.batched_walks(config_index=...)``) of
 :class:`bttamp.control.WalkingEnv`: the speed command ramps at ``accel`` from standing and
 holds. Per robot: survival, mean speed after the ramp + ``settle_s``, peak-to-valley CoM
 velocity, footstep error and saturation; plots commanded against achieved speed with
@@ -62,13 +63,17 @@ def run(cfg: Config, out: RunDir) -> dict:
     seeds = cfg.seed * 1000 + np.arange(len(speeds))
     rows: dict[str, list] = {}
     traces = {}
-    for law in cfg.laws:
-        log = batched_walks(inner, cfg.walking.walking_config(law=law), _schedule, params,
-                            seeds, cfg.duration_s, cfg.record_every)  # fmt: skip
-        top = int(np.argmax(speeds))
-        traces[law] = (log.time[top], log.com_vel[top, :, 0], log.command[top, :, 0])
+    # All laws in one batched rollout (one compile; each robot runs its law's controller).
+    n, configs = len(speeds), [cfg.walking.walking_config(law=law) for law in cfg.laws]
+    log = batched_walks(inner, configs, _schedule, np.tile(params, (len(cfg.laws), 1)),
+                        np.tile(seeds, len(cfg.laws)), cfg.duration_s, cfg.record_every,
+                        config_index=np.repeat(np.arange(len(cfg.laws)), n))  # fmt: skip
+    top = int(np.argmax(speeds))
+    for li, law in enumerate(cfg.laws):
+        r = li * n + top
+        traces[law] = (log.time[r], log.com_vel[r, :, 0], log.command[r, :, 0])
         for b, v in enumerate(speeds):
-            s = walk_summary(split_log(log, b), float(ramps[b]) + cfg.settle_s)
+            s = walk_summary(split_log(log, li * n + b), float(ramps[b]) + cfg.settle_s)
             row = {"law": law, "speed": float(v), "seed": int(seeds[b]), **s}
             for k, x in row.items():
                 rows.setdefault(k, []).append(x)

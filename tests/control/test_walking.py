@@ -74,7 +74,14 @@ def test_pd_walks_without_falling_at_commanded_speed(walk_logs, which):
     assert (log.pelvis_height > 0.7).all()
     late = log.time > SETTLE
     assert abs(log.com_vel[late, 0].mean() - SPEED) < 0.1
-    assert log.step_count[-1] >= 10  # about 0.3 s per step
+    assert log.step_count[-1] >= 10
+    # Touch-down comes at the planned T (swing_phase_scale): the steps after SETTLE last
+    # within 10 % of T (session 2, before it: 0.29 s, 0.83 T).
+    new = np.flatnonzero(np.diff(log.step_count) > 0) + 1
+    durations = log.t_step[new[log.time[new] > SETTLE] - 1]
+    assert durations.size >= 4
+    period = WalkingConfig().step_period
+    np.testing.assert_allclose(durations.mean(), period, rtol=0.1)
 
 
 def test_motor_torques_respect_limits(walk_logs, cassie):
@@ -91,7 +98,10 @@ def test_motor_torques_respect_limits(walk_logs, cassie):
 def test_controller_footstep_is_the_template_alip_footstep(cassie):
     """The first target equals ``templates.footstep_2d`` (eq. 4.2-4.6, turning frame), fed
     with the environment's own CoM and angular momentum about the stance foot."""
-    cfg = WalkingConfig(law="pd", footstep="alip", speed_integral_gain=0.0)
+    # Eq. 4.5 (no v_z term, eq. 4.8 is tested in test_footstep_swing) at a fixed T.
+    cfg = WalkingConfig(
+        law="pd", footstep="alip", speed_integral_gain=0.0, alip_vz=0.0, step_period_slope=0.0
+    )
     env = WalkingEnv(cassie, cfg)
     heading, v_des = 0.3, jnp.array([0.4, 0.05])
     m, h, T = env.controller.indices.mass, cfg.com_height, cfg.step_period
