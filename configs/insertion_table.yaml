@@ -12,8 +12,11 @@ strategy: edge          # spiral | lissajous | tilt | edge (BNC: spiral)
 search_pitch: 0.0006    # m per turn
 search_speed: 0.03      # m/s
 timeout: 120.0          # s simulated per skill (Insert, then Unplug)
-phase_params: {}        # PhaseParams overrides by name, e.g. {search_attempts: 8, miss_skip: 0.003}
+phase_params: {}        # PhaseParams overrides by name (defaults: insertion_contact.PhaseParams;
+                        # session 3: edge_move_speed 0.1, speed_limit 0.1 m/s, yaw sweep/wiggle on)
 heatmap_position: [0.1, 0.3, 0.5, 0.7]
 heatmap_angle_deg: [0.0, 1.5, 3.0]
 heatmap_trials: 1
 heatmap_categories: [dsub, bnc]
+meet: linear            # linear (eq. 5.11) | pbvs (insertion_pbvs: PBVS on the marker-estimated hole)
+pbvs_sensor: noisy      # noisy (measurement model) | camera (rendered, needs MUJOCO_GL=egl)

@@ -24,6 +24,7 @@ not always turn it into line (Embed jams or the search never enters).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Literal
@@ -57,6 +58,8 @@ class Config(ExperimentConfig):
     heatmap_angle_deg: list[float] = [0.0, 1.5, 3.0]
     heatmap_trials: int = 1  # per cell and category
     heatmap_categories: list[str] = ["dsub", "bnc"]
+    meet: Literal["linear", "pbvs"] = "linear"  # pbvs: insertion_pbvs (hand camera, marker)
+    pbvs_sensor: Literal["camera", "noisy"] = "noisy"  # camera: MUJOCO_GL=egl renders
 
 
 def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -87,6 +90,11 @@ def _trials(cfg, cat, n, pos_frac, ang_deg, rng):
     from bttamp.sim.arm_connectors import connector_variants
 
     search = SearchConfig(cfg.strategy, pitch=cfg.search_pitch, speed=cfg.search_speed)
+    pbvs = None
+    if cfg.meet == "pbvs":
+        from bttamp.manipulation.skills.insertion_pbvs import PbvsConfig
+
+        pbvs = PbvsConfig(sensor=cfg.pbvs_sensor)
     out = []
     for k in range(n):
         g = connector_variants(cat)[cfg.variants[k % len(cfg.variants)]]
@@ -95,7 +103,14 @@ def _trials(cfg, cat, n, pos_frac, ang_deg, rng):
             (
                 g.name,
                 err,
-                run_trial(g, err, search, timeout=cfg.timeout, phase=cfg.phase_params or None),
+                run_trial(
+                    g,
+                    err,
+                    search,
+                    timeout=cfg.timeout,
+                    phase=cfg.phase_params or None,
+                    pbvs=pbvs and dataclasses.replace(pbvs, seed=cfg.seed * 1009 + k),
+                ),  # fmt: skip
             )
         )
     return out
@@ -109,7 +124,8 @@ def run(cfg: Config, out: RunDir) -> dict:
     t0 = time.process_time()
     rows = {k: [] for k in ("category", "variant", "dx_mm", "dy_mm", "dyaw_deg", "jams", "misses",
                             *[f"{p}_ok" for p in TRIAL_PHASES], *[f"{p}_s" for p in TRIAL_PHASES])}  # fmt: skip
-    cols = ("category", "phase", "n", "success", "ci95_lo", "ci95_hi", "time_s", "thesis")
+    cols = ("category", "phase", "n", "success", "ci95_lo", "ci95_hi", "time_s", "median_s",
+            "thesis")  # fmt: skip
     table, metrics = {k: [] for k in cols}, {}
     for cat in cfg.categories:
         res = _trials(cfg, cat, cfg.trials, cfg.position_error, cfg.angle_error_deg, rng)
@@ -137,10 +153,12 @@ def run(cfg: Config, out: RunDir) -> dict:
             table["ci95_lo"].append(lo)
             table["ci95_hi"].append(hi)
             table["time_s"].append(float(ts.mean()) if len(ts) else float("nan"))
+            table["median_s"].append(float(np.median(ts)) if len(ts) else float("nan"))
             table["thesis"].append("" if th is None else f"{th[0]} s {th[1]}%")
             metrics[f"{cat}/{p}/success"] = float(ok.mean())
             metrics[f"{cat}/{p}/ci95"] = [lo, hi]
             metrics[f"{cat}/{p}/time_s"] = float(ts.mean()) if len(ts) else float("nan")
+            metrics[f"{cat}/{p}/median_s"] = float(np.median(ts)) if len(ts) else float("nan")
     out.save_table("trials", rows)
     out.save_table("table_5_4", table)
     metrics["table_cpu_s"] = time.process_time() - t0
@@ -184,8 +202,8 @@ def _heatmap(cfg, rng, out) -> dict:
 
 def _format(t) -> str:
     lines = [f"{'category':8s} {'phase':7s} {'n':>3s} {'success':>8s} {'Wilson 95%':>12s} "
-             f"{'time s':>7s}  thesis"]  # fmt: skip
-    for c, p, n, s, lo, hi, ts, th in zip(*t.values(), strict=True):
+             f"{'time s':>7s} {'median':>7s}  thesis"]  # fmt: skip
+    for c, p, n, s, lo, hi, ts, md, th in zip(*t.values(), strict=True):
         ci = f"[{100 * lo:.0f}, {100 * hi:.0f}]"
-        lines.append(f"{c:8s} {p:7s} {n:3d} {100 * s:7.0f}% {ci:>12s} {ts:7.2f}  {th}")
+        lines.append(f"{c:8s} {p:7s} {n:3d} {100 * s:7.0f}% {ci:>12s} {ts:7.2f} {md:7.2f}  {th}")
     return "\n".join(lines)

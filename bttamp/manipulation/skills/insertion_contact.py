@@ -113,7 +113,19 @@ class PhaseParams:
     force along the slide that means the hole's far wall blocks it; edge_travel m of free
     slide past the loss of contact and edge_drop m of sinking below the top (more than a
     tilted top's step between walls) that mean the port's outer edge; edge_fine m radius of
-    the fine spiral around the located port.
+    the fine spiral around the located port; edge_passes relocating passes; edge_inset m the
+    x slide rides inside the top's +y edge; edge_probe s per lead-in probe; edge_yaw_gain
+    yaw force-gain factor against a wall; edge_rest m/s below which the tip is at rest (a wall
+    holds it: only then does yaw yield, a sliding plug would be turned by a tilted top's
+    friction); edge_yaw_rest rad/s: a y probe lasts (up to 4 edge_probe) until the yaw turns
+    slower than this; edge_settle s of pressing before the yaw sweep; edge_sweep rad and
+    edge_sweep_rate rad/s the sweep's triangle amplitude and rate; edge_sweep_xy 1: x, y
+    compliant during the sweep, 0: held at the probes' centre; edge_move_speed m/s of the
+    straight moves between slides.
+    Embed yaw wiggle and tilt bound: after wiggle_after s without progress the yaw follows
+    embed_wiggle sin(2 pi wiggle_freq t) rad about the start (0: off), keeping the yaw where
+    progress resumed; roll and pitch compliance saturates at embed_tilt rad from the start.
+    speed_limit m/s: linear TCP speed limit of the bench (``run_trial``).
     """
 
     kp_pos: float = 15.0
@@ -170,6 +182,8 @@ class PhaseParams:
     edge_inset: float = 5e-4
     edge_probe: float = 0.08
     edge_yaw_gain: float = 3.0
+    edge_move_speed: float = 0.1
+    speed_limit: float = 0.1
     edge_rest: float = 5e-3
     edge_settle: float = 0.1
     edge_sweep: float = 0.0209
@@ -182,7 +196,11 @@ class PhaseParams:
             v = getattr(self, f.name)
             if f.name in ("search_compliant_rot", "dip_yaw", "edge_sweep_xy") and v in (0, 1):
                 continue
-            if f.name == "edge_lag" and isinstance(v, (int, float)) and 0 <= v < 1:
+            if (
+                f.name in ("edge_lag", "embed_wiggle")
+                and isinstance(v, (int, float))
+                and 0 <= v < 1
+            ):
                 continue
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise ValueError(f"PhaseParams.{f.name} = {v!r}, expected a finite number > 0")

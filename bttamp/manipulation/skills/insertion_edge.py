@@ -16,10 +16,11 @@ ENTERED constrains x, y, e_kappa = 110110). Stages:
 
 | stage | motion | next |
 | --- | --- | --- |
-| ``check`` | first: press ``probe_force`` along +y | moved past the lead-in's box: ``slide``; stopped: ``probe`` |
-| ``slide`` | along +u (y; then x, riding on the top's +y wall) at ``edge_speed``, pressing f_meet in z | lost + free for ``edge_travel``: ``lift``; lost + blocked: ``centre`` |
-| ``lift`` | up to ``recover_lift`` above the mouth (compliant x, y) | ``move`` |
-| ``move`` | to the located coordinate | ``down`` |
+| ``check`` | first: press ``probe_force`` along +y (yaw yields only at rest) | moved past the lead-in's box: ``slide``; at rest 3 ticks: ``probe`` |
+| ``slide`` | along +u (y; then x, riding on the top's +y wall) at ``edge_speed``, pressing f_meet in z | lost + free for ``edge_travel``: ``lift``; lost + blocked: ``centre``; on the top but stopped by a wall (y: the lead-in caught the far wall): y located, ``lift`` |
+| ``lift`` | up to ``recover_lift`` above the mouth (compliant x, y), the meet's orientation | ``move`` |
+| ``move`` | a straight line at ``edge_move_speed`` to the located coordinate | ``down`` |
+| ``probe`` | lead-in probes +y, -y, +x, -x (yaw yields against the long walls), centre, press; then the yaw sweep | entered: SUCCESS; popped out / too wide: ``fine``; sank: probes restart |
 | ``down`` | descend at ``edge_speed`` | surface: next axis' ``slide`` or ``fine``; entered: SUCCESS |
 | ``centre`` | back along -u by clearance + chamfer (the tip's lead-in is against the far wall) | entered: SUCCESS; else ``fine`` |
 | ``fine`` | the spiral of eq. 5.12-5.14 out to ``edge_fine`` (``Search``, spiral) | its outcome |
@@ -358,8 +359,9 @@ class EdgeSearch:
             ):  # a transient (the support moved between walls): still SURFACE
                 self.lost = None
                 self.x_sup, self.ref = obs.x[:2].copy(), obs.depth
-            stuck = (
-                self.lost is None
+            stuck = (  # (y only: the x slide rides on the +y wall, away from the hole)
+                self.axis == 1
+                and self.lost is None
                 and float(obs.lam[:2] @ self.u) >= k.edge_block
                 and self._blocked(obs, self.axis)
             )  # on the top, yet a wall stops the slide: part of the lead-in caught the hole
@@ -368,7 +370,7 @@ class EdgeSearch:
                 a = self.axis
                 tgt = obs.x[:2] - self.u * self.b.lead
                 self._log(obs, f"edge search: caught on the hole's far wall along {'xy'[a]}")
-                if a == 1 and np.isnan(self.mem.port_xy[0]):  # y is known: the x slide next
+                if np.isnan(self.mem.port_xy[0]):  # y is known: the x slide next
                     self.mem.port_xy[1] = tgt[1]
                     tgt[1] += self.b.top_hi[1] - self.b.plug_hi[1] - k.edge_inset
                     self._set(obs, "lift", target=tgt)
@@ -414,13 +416,18 @@ class EdgeSearch:
                 self._set(obs, "move", target=self.target)
             else:
                 return ph.lift(obs, self.x_stage[2], self.t_stage, self._rot0, k), RUNNING
-        if self.stage == "move":
+        if self.stage == "move":  # a straight line at edge_move_speed (feed-forward), then hold
+            d = self.target - self.x_stage[:2]
+            dist = float(np.linalg.norm(d))
+            u = d / dist if dist > 1e-12 else np.zeros(2)
+            s = min(k.edge_move_speed * (obs.t - self.t_stage), dist)
             x_d = self.x_stage.copy()
-            x_d[:2] = self.target
+            x_d[:2] = self.x_stage[:2] + s * u
             x_d[3:] = self._rot0
-            if np.linalg.norm(obs.x[:2] - self.target) < 1e-4:
+            v = k.edge_move_speed if s < dist else 0.0
+            if s >= dist and np.linalg.norm(obs.x[:2] - self.target) < 1e-4:
                 self._set(obs, "down")
-            return ph.Command(x_d, _Z, _Z, kp, _Z), RUNNING
+            return ph.Command(x_d, np.r_[v * u, 0, 0, 0, 0], _Z, kp, _Z), RUNNING
         if self.stage == "down":
             if obs.depth >= self.ref + p.found_travel:  # through the mouth: centre, align
                 return self._start_probe(obs)

@@ -55,7 +55,8 @@ def run_trial(g, port_pose, search: SearchConfig | None = None, bench: BenchConf
     p = params_from_entry(connector_entry(g), phase, travel=pull_travel(g), bounds=edge_bounds(g))
     if pbvs is not None and pbvs.sensor == "camera":
         bench = dataclasses.replace(bench or BenchConfig(), marker=True)
-    plant = InsertionPlant(make_bench(g, np.asarray(port_pose, float), bench))
+    plant = InsertionPlant(make_bench(g, np.asarray(port_pose, float), bench),
+                           v_max=(p.phase.speed_limit, 2.0))  # fmt: skip
     sensor = None
     if pbvs is not None:
         from bttamp.manipulation.skills.insertion_pbvs import make_sensor
