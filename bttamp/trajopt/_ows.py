@@ -52,6 +52,24 @@ intervals (the same transition, converged): the MuJoCo dynamics residual between
 (``verify_solution``'s ``dynamics_between``) was 1.39 against 1.26 N m, for peak torques of
 87-94 N m; over the first 66 feasible solves of the full library (3 intervals, "feasible"
 termination) it reached 29.1 N m at worst, so finer meshes remain worth a refinement pass.
+
+Session 3, where the time goes (``benchmarks/trajopt_sample.py``: 20 fixed library candidates,
+cold, one BLAS thread, CPU s of this process; machine load 12-13 on 2 cores): 4.1 CPU s and 36
+iterations per candidate, of which the Lagrangian Hessian 1.5 s (36 %; 9.46 M SX instructions,
+~42 ms per evaluation: the RNEA dynamics rows are 348 k instructions per stage point, 14 stage
+points, ~4.9 M; self-collision 22 k per point at 50 points; the impact map 135 k), the
+constraint Jacobian 0.5 s (12 %; 2.96 M instructions), IPOPT + MUMPS ~1.7 s (PDSystemSolver
+0.93 s of 2.76 s CPU inside IPOPT on one candidate) and the kinematic initial guess ~0.35 s.
+Stopping at the first feasible iterate (``acceptable_iter`` 1, objective-change and
+complementarity tests off) did not lower the iteration count (35.7 against 36): the
+iterations are spent reaching feasibility, not lowering the cost. IPOPT's ``mu_oracle=loqo``
+took 51 iterations and lost 4 of 8 verdicts. casadi's MX code generation of the whole NLP is
+424 MB of C (larger than the expanded SX's 190-220 MB): compiling the NLP is out; compiling
+the per-stage dynamics Hessian (348 k instructions) and passing it as nlpsol's ``hess_lag``
+is the remaining large lever (bounded by the Hessian's 36 %). casadi's OpenBLAS starts 3
+threads per process by default, and with them the iterates are not reproducible (the same
+candidate took 26 or 31, 56 or 32 iterations): the library's worker pool now starts with one
+BLAS thread (``_library._one_blas_thread``), with which repeated solves agree.
 """
 
 from __future__ import annotations
