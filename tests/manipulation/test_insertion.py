@@ -444,3 +444,57 @@ def test_edge_search_inserts_a_dsub_and_locates_the_port():
     assert set(found) == {"x", "y"}, r.log
     assert abs(found["x"] - err[0]) < 0.5e-3 and abs(found["y"] - err[1]) < 0.5e-3, found
     assert r.inserted and r.removed and r.time["Search"] < 6.2, r.log
+
+
+def test_edge_probe_sweeps_the_yaw_when_centred_but_not_in():
+    from bttamp.manipulation.skills.insertion_edge import EdgeSearch, edge_bounds
+
+    g = ac.connector_variants("dsub")[8]  # DB-50: fits within 2 c / W ~ 0.43 deg of the yaw
+    p = params_from_entry(connector_entry(g), bounds=edge_bounds(g))
+    k, mem, dt = p.phase, P.InsertionMemory(), 0.01
+    mem.depth_meet = 0.0
+    es = EdgeSearch(p, mem, P.SearchConfig("edge"))
+    x, press = np.zeros(6), np.r_[0, 0, -p.meet_force, 0, 0, 0]
+    es.start(P.Obs(0.0, x, press, 0.0))
+    t, yaws = 0.0, []
+    while t < 5.0:  # a tip that never moves: the lead-in in the hole, held by its walls
+        cmd, st = es.step(P.Obs(t, x, press, 0.0))
+        assert st == RUNNING
+        if es.stage == "probe" and es.j >= 4 and t - es.t_probe > k.edge_settle:
+            s = (t - es.t_probe - k.edge_settle) * k.edge_sweep_rate  # triangle from yaw_ref
+            tri = k.edge_sweep * (1 - abs((s / k.edge_sweep + 1) % 4 - 2))
+            assert cmd.x_d[5] == pytest.approx(es.yaw_ref + tri, abs=1e-12)
+            assert abs(cmd.v_ff[5]) == pytest.approx(k.edge_sweep_rate)
+            assert cmd.kp_x[5] == k.kp_pos and cmd.lam_d[2] == -p.meet_force
+            yaws.append(cmd.x_d[5])
+        if es.stage not in ("check", "probe"):
+            break
+        t += dt
+    assert max(yaws) == pytest.approx(k.edge_sweep, abs=k.edge_sweep_rate * dt)
+    assert min(yaws) == pytest.approx(-k.edge_sweep, abs=k.edge_sweep_rate * dt)
+    assert any("centred but not entered" in ev for _, _, ev in mem.log)
+    assert es.stage == "slide"  # first probe, not in after the sweep: it was the top
+
+
+def test_embed_wiggles_the_yaw_without_progress_and_bounds_the_tilt():
+    p, mem = _params("dsub"), P.InsertionMemory()
+    k = p.phase
+    e = P.Embed(p, mem)
+    d0, x = 0.5e-3, np.zeros(6)
+    e.start(_obs(0.0, d0, x=x))
+    for t in np.arange(0.0, 1.0, 0.01):  # no progress
+        cmd, st = e.step(_obs(t, d0, x=x))
+        assert st == RUNNING
+        if t > k.wiggle_after + 0.011:
+            w = 2 * math.pi * k.wiggle_freq
+            assert cmd.x_d[5] == pytest.approx(k.embed_wiggle * math.sin(w * (t - e.t_wig)))
+            assert cmd.kp_x[5] == k.kp_pos and cmd.kp_f[5] == 0
+    assert any("yaw wiggle" in ev for _, _, ev in mem.log)
+    yaw = 0.3 * k.embed_wiggle
+    cmd, _ = e.step(_obs(1.0, d0 + 5e-4, x=np.r_[0, 0, 0, 0, 0, yaw]))  # progress: keep it
+    assert e.t_wig is None and cmd.x_d[5] == pytest.approx(yaw)
+    assert cmd.kp_x[5] == k.kp_weak and cmd.kp_f[5] == k.kf_rot  # yaw compliant again
+    tilted = np.r_[0, 0, 0, 2 * k.embed_tilt, 0.5 * k.embed_tilt, yaw]
+    cmd, _ = e.step(_obs(1.01, d0 + 6e-4, x=tilted))  # roll past the bound: held there
+    assert cmd.x_d[3] == pytest.approx(k.embed_tilt) and cmd.kp_x[3] == k.kp_pos
+    assert cmd.kp_f[3] == 0 and cmd.kp_f[4] == k.kf_rot  # pitch inside: still compliant
