@@ -3,8 +3,10 @@
 For each connector category, ``--trials`` insertion-and-removal trials (the experiment's error
 draw: position up to 50 % of the diagonal, +-1 deg per axis) run with ``run_trial``: C-MuJoCo
 bench + compliance controller (eq. 5.6-5.9) every 2 ms step + the Insert/Unplug behavior trees
-ticked every 5 steps; ``--strategy`` picks the search (default ``edge``; BNC uses the spiral). The baseline steps the same bench models (``make_bench`` at the same
-port errors) with ``mujoco.mj_step`` alone for the same number of simulated steps.
+ticked every 5 steps; ``--strategy`` picks the search (default ``edge``; BNC uses the spiral);
+``--pbvs noisy|camera`` the PBVS Meet (``insertion_pbvs``). The baseline steps the same bench
+models (``make_bench`` at the same port errors) with ``mujoco.mj_step`` alone for the same
+number of simulated steps.
 
 | column | meaning |
 | --- | --- |
@@ -49,6 +51,7 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=5, help="trials per category")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--strategy", default="edge", help="search: spiral|lissajous|tilt|edge")
+    ap.add_argument("--pbvs", default="", help="PBVS Meet sensor: noisy|camera (MUJOCO_GL=egl)")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     print(f"{'category':8s} {'trials/s':>9s} {'sim s/trial':>11s} {'steps/s':>9s} "
@@ -59,7 +62,12 @@ def main() -> None:
         errs = [_errors(rng, g, 1)[0] for g in gs]
         t0 = time.process_time()
         search = SearchConfig(args.strategy)
-        res = [run_trial(g, e, search) for g, e in zip(gs, errs, strict=True)]
+        pbvs = None
+        if args.pbvs:
+            from bttamp.manipulation.skills.insertion_pbvs import PbvsConfig
+
+            pbvs = PbvsConfig(sensor=args.pbvs)
+        res = [run_trial(g, e, search, pbvs=pbvs) for g, e in zip(gs, errs, strict=True)]
         cpu = time.process_time() - t0
         steps, sim = 0, 0.0
         t_bare = 0.0

@@ -10,6 +10,13 @@ from bttamp.manipulation.skills.insertion_contact import (
 )
 from bttamp.manipulation.skills.insertion_control import InsertionPlant
 from bttamp.manipulation.skills.insertion_edge import EdgeBounds, EdgeSearch, edge_bounds
+from bttamp.manipulation.skills.insertion_pbvs import (
+    CameraSensor,
+    NoisySensor,
+    PbvsConfig,
+    PbvsMeet,
+    make_sensor,
+)
 from bttamp.manipulation.skills.insertion_phases import (
     PHASES,
     Command,
@@ -35,4 +42,9 @@ __all__ = [
     "edge_bounds",
     "make_bench",
     "params_from_entry",
+    "CameraSensor",
+    "NoisySensor",
+    "PbvsConfig",
+    "PbvsMeet",
+    "make_sensor",
 ]
