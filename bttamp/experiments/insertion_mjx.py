@@ -49,6 +49,7 @@ class Config(ExperimentConfig):
     host_phases: bool = False  # also the host phases (insertion_trial) on the same trials
     host_strategy: Literal["spiral", "edge"] = "spiral"  # their search strategy
     host_trials: int | None = None  # per category, the first ones (None: all); the same trials
+    host_categories: list[str] = []  # host plants run only these (the sampler draws all); []: all
     mjx: bool = False  # the JAX policy on the MJX bench, batched per variant
     mjx_trials: int | None = None  # per category, the first ones (None: all)
     mjx_chunk: int = 100  # control periods per scan chunk
@@ -119,8 +120,8 @@ def _groups(cfg, trials, plant):
     """Host plants: one trial at a time, per category the first ``host_trials``; MJX: per
     category the first ``mjx_trials``, one group (one batched rollout) per connector variant."""
     if plant != "mjx":
-        n = cfg.host_trials
-        return [[t] for t in trials if n is None or t["index"] < n]
+        n, cats = cfg.host_trials, cfg.host_categories or cfg.categories
+        return [[t] for t in trials if (n is None or t["index"] < n) and t["category"] in cats]
     out = []
     for cat in cfg.categories:
         sel = [t for t in trials if t["category"] == cat]
