@@ -41,6 +41,10 @@ from bttamp.bt._status import FAILURE, RUNNING, SUCCESS
 
 I32, U32 = jnp.int32, jnp.uint32
 MAX_NODES = 1024
+# Layout knobs for the tests: bit offset of the first node, and whether subtrees of <= 32
+# nodes are kept inside one word. An offset without alignment makes small trees straddle
+# words, so the carry/broadcast paths of large trees run on trees a property test can draw.
+_LAYOUT = {"offset": 0, "align": True}
 _CURSOR = (M.SEQUENCE, M.SEQUENCE_WITH_MEMORY, M.FALLBACK)
 _GATED = (M.TIMEOUT, M.RUN_ONCE, M.PRECONDITION)  # decorators that may not tick their child
 
@@ -148,13 +152,13 @@ class BitTick:
         table = engine.tables[0]
         self.param = np.asarray(table.param[:n])
         nodes = tree.nodes
-        pos, low, counter = [0] * n, [0] * n, [0]
+        pos, low, counter = [0] * n, [0] * n, [int(_LAYOUT["offset"])]
 
         def post(i, aligned):
             # A subtree of <= 32 nodes starts a new word if it would straddle one, so its
             # run (and every run inside it) lies in one word: the level's carries, shifts
             # and smears are then plain per-word ops (crossing runs get the general ones).
-            if not aligned and nodes[i].size <= 32:
+            if not aligned and nodes[i].size <= 32 and _LAYOUT["align"]:
                 if counter[0] % 32 + nodes[i].size > 32:
                     counter[0] += -counter[0] % 32
                 aligned = True

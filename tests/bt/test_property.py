@@ -141,15 +141,33 @@ ROBOTS = 3
 
 
 @settings(max_examples=10, deadline=None, derandomize=True)
-@given(desc=descriptions(), scripts=st.lists(scripts(), min_size=ROBOTS, max_size=ROBOTS))
-def test_static_engine_agrees_with_reference(desc, scripts):
+@given(
+    desc=descriptions(),
+    scripts=st.lists(scripts(), min_size=ROBOTS, max_size=ROBOTS),
+    straddle=st.sampled_from([False, True, True]),
+)
+def test_static_engine_agrees_with_reference(desc, scripts, straddle):
     """The bit-parallel static tick (``tick_batch``, robots on the last axis) against the
-    reference, robot by robot: statuses, halt sets, and the error flags stay clear."""
+    reference, robot by robot: statuses, halt sets, and the error flags stay clear. With
+    ``straddle`` the tree's middle bit sits on the 32-bit word boundary (no word alignment),
+    so runs cross it: the ripple carries, word-wide broadcasts and cross-word decorator
+    shifts that trees of > 32 nodes use."""
     from bt_scripted import JAX_LEAVES
+
+    from bttamp.bt import _bits
 
     tree = bt.build(desc, REGISTRY)
     note(render_ascii(tree))
-    c = bt.compile(tree, JAX_LEAVES, static=True)
+    old = dict(_bits._LAYOUT)
+    if straddle:
+        _bits._LAYOUT.update(offset=max(0, 32 - len(tree) // 2), align=False)
+    try:
+        c = bt.compile(tree, JAX_LEAVES, static=True)
+    finally:
+        _bits._LAYOUT.update(old)
+    if straddle:
+        L = c._bits.levels
+        note(f"crossing: carries {[x['cross'] for x in L]}, wide {[len(x['wide']) for x in L]}")
     bb = c.init_blackboard({"script": scripts[0][0], "step": 0, "flag": False})
     state = c.init_batch(bb, ROBOTS)
     script = jnp.asarray(np.stack([s for s, _ in scripts]))
