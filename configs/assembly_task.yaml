@@ -5,9 +5,11 @@ experiment: assembly_task
 run: default
 connectors: [dsub, iec, bnc]   # one connector per category, storage -> module
 trials: 1                      # thesis: 10 (each about a few CPU minutes here)
-faults: [moved_rack, dropped_nut, failed_insertion]
+faults: [moved_rack, dropped_nut, failed_insertion, coupling_fault, stuck_plug]
 position_error: 0.001          # m, port-pose estimate error radius
 fault_insertion_error: 0.03    # m, the failed first insertion's estimate error
 rack_shift: [0.012, -0.01, 0.0]
 tick: 0.01                     # s per executor tick
 max_replans: 3
+plugging: arm                  # arm: the fingers carry the plug, contact on the arm (D-Sub, IEC; BNC's twist lock on the bench); bench: all on the bench
+fault_repeats: 2               # coupling_fault / stuck_plug fail this many attempts (the trees retry twice: the executor replans)

@@ -45,7 +45,7 @@ import numpy as np
 from bttamp.config import ExperimentConfig
 from bttamp.results import RunDir
 
-FAULTS = ("moved_rack", "dropped_nut", "failed_insertion")
+FAULTS = ("moved_rack", "dropped_nut", "failed_insertion", "coupling_fault", "stuck_plug")
 THESIS = {"plan_time_s": 0.52, "behaviors": 34, "actions": 148, "replans": 2}
 
 
@@ -61,6 +61,8 @@ class Config(ExperimentConfig):
     max_replans: int = 3
     engine: str = "lpg"
     planning_timeout: float = 30.0  # s
+    plugging: Literal["bench", "arm"] = "arm"  # contact on the arm (locks 'none'), else bench
+    fault_repeats: int = 2  # failures of coupling_fault / stuck_plug (the trees retry twice)
 
 
 def _check(cfg: Config) -> None:
@@ -108,10 +110,12 @@ def run_trial(cfg: Config, seed: int) -> dict:
     from bttamp.manipulation import SKILLS, ArmKinematics, ArmWorld, skill_registry
     from bttamp.manipulation import knowledge as kb
     from bttamp.manipulation import planning as pl
+    from bttamp.manipulation._arm_insertion import set_connector_friction
     from bttamp.manipulation._assembly import (
         AssemblyBinding,
         BenchBridge,
         _body_T,
+        inject_fault,
         module_output,
         move_rack,
     )
@@ -134,6 +138,13 @@ def run_trial(cfg: Config, seed: int) -> dict:
         world.hooks.append(_drop_nut_hook())
     if "failed_insertion" in cfg.faults and n:
         world.bench.faults["module_port0"] = cfg.fault_insertion_error
+    if "coupling_fault" in cfg.faults:
+        inject_fault(world, "lock", K.GRIPPER, cfg.fault_repeats)
+    if "stuck_plug" in cfg.faults and n:
+        inject_fault(world, "stuck", f"storage_port{min(1, n - 1)}", cfg.fault_repeats)
+    world.plugging = cfg.plugging
+    if cfg.plugging == "arm":
+        set_connector_friction(world)
 
     cell = kb.load_knowledge(kb.PREDICATES_PATH, kb.assembly_scene_xml(n, 2, cfg.connectors))
     store = kb.LogicalStore.from_cell(cell)
@@ -179,6 +190,8 @@ def run_trial(cfg: Config, seed: int) -> dict:
         + [f"{f.time:8.2f} executor: {f.reason}" for f in result.failures]
         + [f"{t:8.2f} {who}: {what}" for t, who, what in world.log if who == "fault"],
         "plan": result.plans[0].popf() if result.plans else "",
+        "arm_contacts": sum(1 for r in world.bench.runs if r[0].endswith("-arm") and r[2]),
+        "failures": [f"{f.time:8.2f} {f.reason}" for f in result.failures],
     }
 
 
@@ -219,11 +232,13 @@ def run(cfg: Config, out: RunDir) -> dict:
         print(f"trial {i}: {ok}  behaviors {row['behaviors']} actions {row['actions']} "
               f"replans {row['replans']} plan {row['plan_time_s']:.3f} s "
               f"sim {row['sim_time_s']:.1f} s cpu {row['cpu_s']:.1f} s  {row['message']}")  # fmt: skip
+        for line in row["failures"]:
+            print("    replan after:", line)
         for line in row["log"]:
             print("   ", line)
     cols = ("seed", "success", "valid_output", "behaviors", "actions", "replans", "plan_time_s",
             "plan_cpu_s", "planning_time_total_s", "plan_actions", "sim_time_s", "cpu_s", "skill_failures",
-            "executor_failures")  # fmt: skip
+            "executor_failures", "arm_contacts")  # fmt: skip
     out.save_table("trials", {k: np.array([r[k] for r in rows]) for k in cols})
     (out.path / "failures.txt").write_text(
         "\n".join(

@@ -38,6 +38,7 @@ import mujoco
 import numpy as np
 
 from bttamp import bt
+from bttamp.manipulation import _arm_insertion as ai
 from bttamp.manipulation._frames import T_to_pose7
 from bttamp.manipulation._kinematics import se3
 from bttamp.manipulation._skill_base import Skill, SkillError, register
@@ -48,7 +49,7 @@ from bttamp.sim import arm_constants as K
 from bttamp.sim import arm_mechanisms as mech
 from bttamp.sim import arm_tools
 
-__all__ = ["AssemblyBinding", "BenchBridge", "module_output", "move_rack"]
+__all__ = ["AssemblyBinding", "BenchBridge", "inject_fault", "module_output", "move_rack"]
 
 _S, _F, _I = bt.Str, bt.Float, bt.Input
 _UP = 0.1  # m, tool approach height above its dock
@@ -132,6 +133,31 @@ def move_rack(world, shift) -> None:
     mujoco.mj_forward(m, d)
 
 
+def inject_fault(world, kind: str, target: str, count: int) -> None:
+    """Makes the next ``count`` attempts of ``kind`` on ``target`` fail in the world (faults that
+    outlast an action tree's retries, so that the executor must halt and replan):
+
+    - ``"lock"``, a scene tool: the quick changer does not lock when the coupling is seated
+      (low air pressure); AttachTool backs off and fails;
+    - ``"stuck"``, a KB port: the plug in it is seized; UnplugConnector's extraction stalls
+      and fails.
+    """
+    if kind not in ("lock", "stuck"):
+        raise ValueError(f"inject_fault: kind {kind!r}; expected 'lock' or 'stuck'")
+    faults = world.__dict__.setdefault("faults", {})
+    faults[(kind, target)] = faults.get((kind, target), 0) + int(count)
+
+
+def take_fault(world, kind: str, target: str) -> bool:
+    """True (and one fewer left) when an injected fault fires on this attempt."""
+    faults = getattr(world, "faults", {})
+    if faults.get((kind, target), 0) > 0:
+        faults[(kind, target)] -= 1
+        world.note("fault", f"{kind} fault on {target} ({faults[(kind, target)]} left)")
+        return True
+    return False
+
+
 class _Task(Skill):
     """Base of the task leaves: moves of the TCP with collision-checked straight lines."""
 
@@ -169,6 +195,10 @@ class AttachTool(_Task):
         up = se3([0, 0, -_UP], np.eye(3))  # the tool's z points down
         yield from self.move(T @ up, "coupling")
         yield from self.move(T, "coupling", v=0.05)
+        if take_fault(w, "lock", tool):
+            yield from self.wait(0.3)
+            yield from self.move(T @ up, "coupling", v=0.1)  # back off, the tool stays docked
+            raise SkillError(f"tool changer did not lock {tool} (no lock feedback in 0.3 s)")
         r = mech.set_tool_lock(w.scene, w.data, tool, True)
         if not r.ok:
             raise SkillError(r.reason)
@@ -394,9 +424,17 @@ class _Connector(_Task):
         body = b.lookup("ports", port)
         if w.tool() != K.GRIPPER:
             raise SkillError(f"{self.NAME} needs the gripper in hand (in hand: {w.tool()})")
+        g = w.scene.cfg.geometries()[cat]
+        if getattr(w, "plugging", "bench") == "arm" and g.lock in ai.ARM_LOCKS:
+            yield from self.on_arm(w, g, cat, port, body)
+            return
         T = _body_T(w, body)
         T[:3, :3] = np.diag([1.0, -1.0, -1.0])
         yield from self.move(se3([0, 0, self.get("hover") + 0.05], np.eye(3)) @ T)
+        if self.KIND == "unplug" and take_fault(w, "stuck", port):
+            yield from self.wait(2.0)
+            raise SkillError(f"unplug of {self.get('object')} at {port}: the plug is seized "
+                             "(extraction stalled at the force limit)")  # fmt: skip
         ok, dt, reason = w.bench.run(self.KIND, cat, port)
         yield from self.wait(dt)
         if not ok:
@@ -404,6 +442,35 @@ class _Connector(_Task):
                              f"bench: {reason}")  # fmt: skip
         if self.KIND == "insert":
             seat_plug(w, cat, body)
+
+    def on_arm(self, w, g, cat, port, body):
+        """The contact on the arm (``_arm_insertion``): the fingers carry the plug."""
+        hover, t0 = self.get("hover"), w.time
+        if self.KIND == "unplug":
+            if take_fault(w, "stuck", port):
+                yield from self.move(
+                    se3([0, 0, hover], np.eye(3)) @ ai.grasp_pose(w, f"plug_{cat}")
+                )
+                yield from self.wait(2.0)
+                raise SkillError(f"unplug of {self.get('object')} at {port}: the plug is "
+                                 "seized (extraction stalled at the force limit)")  # fmt: skip
+            yield from ai.unplug_on_arm(self, g, f"plug_{cat}", hover)
+            w.bench.runs.append(("unplug-arm", port, True, w.time - t0))
+            return
+        err = w.bench.errors.get(port)
+        err = w.bench.perceive(port) if err is None else err
+        w.bench.errors.pop(port, None)  # used up: a retry re-perceives
+        res = {"ok": False, "locked": False, "error_mm": float(np.linalg.norm(err[:3]) * 1e3),
+               "arm": True}  # fmt: skip
+        w.bench.results[port] = res
+        try:
+            mem = yield from ai.insert_on_arm(self, g, body, err, hover)
+        except SkillError:
+            w.bench.runs.append(("insert-arm", port, False, w.time - t0))
+            raise
+        # the PullTest passed (locks) or there is none to test (friction fits)
+        res.update(ok=True, locked=bool(mem.locked) or g.lock == "none")
+        w.bench.runs.append(("insert-arm", port, True, w.time - t0))
 
 
 @register

@@ -89,3 +89,43 @@ def test_executor_attach_tree_relocates_a_moved_rack_and_takes_the_driver(kin):
     assert result.counters.behaviors == 2 and result.counters.replans == 0
     assert result.counters.actions >= 6  # JointMove, ZeroFT, JointMove, Attach x2, Locate, ZeroFT
     assert store.holds("attached", ("ur10e", "nut_driver"))
+
+
+def test_arm_unplugs_carries_and_inserts_an_iec_plug_with_the_insertion_phases(kin):
+    """plugging 'arm': the 2F-85 grasps the IEC plug in its storage port, the Unlock/Extract
+    phases pull it out on the arm's compliance controller, the fingers carry it and the
+    Meet/Search/Embed phases insert it into the module port under a 1 mm port-estimate error.
+    The check is the plug's own pose in the world (the sim state, not the phases' estimate):
+    out of storage, then within 1 mm of its seated pose after the fingers let go; the module
+    output check passes for the port."""
+    from bttamp.manipulation import _arm_insertion as ai
+    from bttamp.sim import arm_connectors as ac
+    from bttamp.sim.arm import ArmSceneConfig
+
+    w = ArmWorld(make_arm_scene(ArmSceneConfig(tool_in_hand=K.GRIPPER)), kin)
+    w.advance(0.1)
+    w.binding = asm.AssemblyBinding.default(["iec"])
+    w.bench = asm.BenchBridge(w.scene.cfg.geometries(), 1e-3, np.random.default_rng(0))
+    w.plugging = "arm"
+    ai.set_connector_friction(w)
+    w.bench.faults["module_port0"] = 1e-3  # the estimate 1 mm off
+    xml = ('<root BTCPP_format="4"><BehaviorTree ID="T"><Sequence>'
+           '<UnplugConnector object="conn0" port="storage_port0"/>'
+           '<InsertConnector object="conn0" port="module_port0"/>'
+           '</Sequence></BehaviorTree></root>')  # fmt: skip
+    from bttamp.manipulation import make_host_tree, tick_until_done
+
+    z0 = w.data.xpos[w.model.body("plug_iec").id][:2].copy()  # in storage
+    tree = make_host_tree(xml, w, record=True)
+    status = tick_until_done(tree, w, 90.0, 0.01)
+    reasons = [e for e in w.log if "FAILURE" in e[2]]
+    assert status == 2, reasons  # SUCCESS
+    assert [r[0] for r in w.bench.runs] == ["unplug-arm", "insert-arm"]
+    g = w.scene.cfg.geometries()["iec"]
+    T_want = asm._body_T(w, "port_iec") @ asm.se3([0, 0, ac.insert_offset(g)], np.eye(3))
+    err = np.linalg.norm((asm._body_T(w, "plug_iec") - T_want)[:3, 3])
+    assert err < 1e-3, err
+    assert (
+        w.held is None and np.linalg.norm(w.data.xpos[w.model.body("plug_iec").id][:2] - z0) > 0.1
+    )
+    assert asm.module_output(w, w.binding, {"conn0": "module_port0"})["conn0_in_module_port0"]

@@ -1,0 +1,305 @@
+"""Connector insertion and removal on the arm: the insertion skills' phases driving ``ArmWorld``.
+
+The phase policies of ``skills/insertion_phases`` (Meet, Recover, Search, Embed, Lock, PullTest,
+Unlock, Extract) run unchanged, composed by ``skills/insertion_tree`` (``insert_tree``,
+``unplug_tree``); instead of the insertion bench's ``InsertionPlant`` they see
+``ArmInsertionPlant``, and the command they emit drives ``ArmInsertionMotion``, the parallel
+force/position law (thesis eq. 5.6-5.9) closed around the UR10e at the plug tip:
+
+    pi = K_px (x_d - x) + K_pf (lambda_d - lambda_hat) + v_ff                 (5.6, 5.8, 5.9)
+
+with x the plug-tip pose in the *estimated* hole frame (position m, rotation vector rad) from
+the arm's forward kinematics and the grasp (the tip's pose in the TCP frame, measured when the
+fingers closed: a tight grasp, thesis §5.6.3), lambda_hat the tared, low-pass filtered wrist F/T
+wrench moved to the tip and rotated into the hole frame (eq. 5.10 with the plug as the grasped
+object), and the twist pi turned into joint rates by damped least squares and integrated into
+the servo reference every physics step (``speedj``), exactly as the bench integrates it into its
+hand servo. Depth is measured against the estimated mouth, as on the bench. The plug is carried
+by the 2F-85's fingers (friction), and every contact - plug in the storage port, plug on the
+module's port walls - is the arm scene's physics (``arm_connectors`` primitives, clearance
+>= 0.1 mm).
+
+Supported: locks "none" (D-Sub, IEC, HDMI); "twist" and "tab" need a wrist twist / a finger on
+the latch and stay on the bench (``ARM_LOCKS``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bttamp.bt import FAILURE, RUNNING, SUCCESS
+from bttamp.manipulation._arm_control import dls
+from bttamp.manipulation._compliance import ComplianceGains, compliance_twist
+from bttamp.manipulation._kinematics import se3
+from bttamp.manipulation._skill_base import SkillError
+from bttamp.manipulation._trajectory import so3_log
+from bttamp.manipulation._world import Motion
+from bttamp.sim import arm_connectors as ac
+
+__all__ = ["ARM_LOCKS", "ArmInsertionMotion", "ArmInsertionPlant", "HeldPlug", "tip_wrench"]
+
+ARM_LOCKS = ("none",)
+# m: the 2F-85's pads swing 8.6 mm below the pinch point as they close and reach 18 mm below
+# it; at the handle's centre they closed on the port walls (0.7 mm wider than the handle)
+# instead of the handle. 6 mm higher their lower edge is level with the handle's bottom.
+GRASP_RISE = 0.006
+# The fingers hold the plug by friction: a contact torque pivots it in the pads, so rotating
+# the TCP to null the torque (the phases' compliant rotations, made for the bench's rigid
+# grasp) winds the wrist up without relieving it (measured: 0.5 rad in a search). On the arm
+# the rotations are position-held at the phases' stiff gain; x, y, z follow the phases.
+HOLD_ROTATION = True
+# PhaseParams overrides on the arm: the bottom-out probe's 4 N moves the TCP 0.6 mm with the
+# plug tip held in the port (pad and servo compliance; the bench's rigid hand moves < 0.2 mm),
+# so the travel that means "beside the port" is raised from 0.6 to 1.2 mm (free, the probe
+# moves k_f f t = 0.002 x 4 x 0.2 = 1.6 mm).
+ARM_PHASE = {"probe_travel": 1.2e-3}
+TAU_FILTER = 0.05  # s, F/T low-pass on the arm (the bench: 5 ms)
+_Z6 = np.zeros(6)
+_DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z down the plug's -z, fingers closing along plug y
+
+
+class HeldPlug:
+    """A plug in the fingers. category; body: plug body name; T_tip: (4, 4) plug-tip frame in
+    the TCP frame, measured when the fingers closed."""
+
+    def __init__(self, category: str, body: str, T_tip: np.ndarray):
+        self.category, self.body, self.T_tip = category, body, np.asarray(T_tip, float)
+
+
+def tip_wrench(world, T_hole: np.ndarray, p_tip: np.ndarray) -> np.ndarray:
+    """(6,) tared wrench the plug applies on the environment, hole axes, torque about the tip.
+
+    ``ArmWorld.wrench`` is world-axes with the torque about the F/T site s; about the tip p
+    it is tau_p = tau_s + (s - p) x f (eq. 5.10's lever), then both parts are rotated into
+    the hole frame."""
+    lam = world.wrench()
+    s = world.data.site_xpos[world.scene.ft_site]
+    f, tau = lam[:3], lam[3:] + np.cross(s - p_tip, lam[:3])
+    R = T_hole[:3, :3]
+    return np.r_[R.T @ f, R.T @ tau]
+
+
+class ArmInsertionMotion(Motion):
+    """Eq. 5.6-5.9 at the plug tip, every physics step (module docstring).
+
+    Args:
+      world: ``ArmWorld``; plug: ``HeldPlug``; T_hole: (4, 4) estimated hole frame, world.
+      tau_filter: s, F/T low-pass time constant; v_max: (m/s, rad/s) twist limits (the
+        bench's); force_limit: N, |lambda| above which the motion fails (the arm's safety).
+    """
+
+    def __init__(self, world, plug: HeldPlug, T_hole, tau_filter=TAU_FILTER, v_max=(0.05, 2.0),
+                 force_limit: float = 40.0):  # fmt: skip
+        from bttamp.manipulation.skills.insertion_phases import hold
+
+        self.plug, self.T_hole = plug, np.asarray(T_hole, float)
+        self.T_inv = np.linalg.inv(self.T_hole)
+        self.alpha = world.dt / (tau_filter + world.dt)
+        self.v_max = np.r_[np.full(3, v_max[0]), np.full(3, v_max[1])]
+        self.force_limit = force_limit
+        x, p = self.pose(world)
+        self.bias = tip_wrench(world, self.T_hole, p)  # Zero F/T with the plug in hand
+        self.lam = np.zeros(6)
+        self.command = hold(x)
+        self.hold_rotation, self.kp_rot = HOLD_ROTATION, float(self.command.kp_x[3])
+
+    def pose(self, world, commanded: bool = False):
+        """((6,) tip pose in the hole frame, (3,) world tip position)."""
+        T = world.tcp_pose(commanded=commanded) @ self.plug.T_tip
+        Tr = self.T_inv @ T
+        return np.r_[Tr[:3, 3], so3_log(Tr[:3, :3])], T[:3, 3]
+
+    def step(self, world, dt):
+        x, p = self.pose(world)
+        raw = tip_wrench(world, self.T_hole, p) - self.bias
+        self.lam += self.alpha * (raw - self.lam)
+        if np.linalg.norm(raw[:3]) > self.force_limit:
+            world.fail_motion(self, f"force limit: {np.linalg.norm(raw[:3]):.1f} N > "
+                              f"{self.force_limit:.0f} N at the plug tip")  # fmt: skip
+            return
+        c = self.command
+        kp_x, kp_f, lam_d, v_ff = c.kp_x, c.kp_f, c.lam_d, c.v_ff
+        if self.hold_rotation:  # the orientation held stiffly (see ``HOLD_ROTATION``)
+            kp_x = np.r_[kp_x[:3], np.maximum(kp_x[3:], self.kp_rot)]
+            kp_f, lam_d = np.r_[kp_f[:3], _Z6[3:]], np.r_[lam_d[:3], _Z6[3:]]
+        gains = ComplianceGains(kp_x, _Z6, kp_f, _Z6)
+        pi = compliance_twist(gains, c.x_d - x, _Z6, lam_d, self.lam, _Z6, _Z6) + v_ff
+        pi = np.clip(pi, -self.v_max, self.v_max)  # (5.6): hole axes, about the tip
+        R = self.T_hole[:3, :3]
+        v, w = R @ pi[:3], R @ pi[3:]
+        q = world.q
+        p_c = world.kin.fk(q)[:3, 3]
+        qd = dls(world.kin.jacobian(q), np.r_[v + np.cross(w, p_c - p), w], 1e-3)
+        world.set_reference(world.q_cmd + np.clip(qd, -world.qd_limit, world.qd_limit) * dt, dt)
+
+
+class ArmInsertionPlant:
+    """What the insertion tree's leaves see (``InsertionPlant``'s interface: ``time``,
+    ``obs()``, ``command``) over an ``ArmInsertionMotion`` running on the world."""
+
+    def __init__(self, world, motion: ArmInsertionMotion, geometry: ac.ConnectorGeometry):
+        from bttamp.manipulation.skills.insertion_world import mouth_height
+
+        self.world, self.motion, self.g = world, motion, geometry
+        self.mouth = mouth_height(geometry)
+
+    @property
+    def time(self) -> float:
+        return self.world.time
+
+    @property
+    def command(self):
+        return self.motion.command
+
+    @command.setter
+    def command(self, c):
+        self.motion.command = c
+
+    def obs(self):
+        from bttamp.manipulation.skills.insertion_phases import Obs
+
+        x, _ = self.motion.pose(self.world)
+        return Obs(self.world.time, x, self.motion.lam.copy(), self.mouth - float(x[2]))
+
+
+def grasp_pose(world, body: str) -> np.ndarray:
+    """(4, 4) TCP pose grasping plug ``body`` by its handle, ``GRASP_RISE`` above the handle's
+    centre (the ``_grasp`` site)."""
+    s = world.model.site(body + "_grasp").id
+    T = se3(world.data.site_xpos[s].copy(), world.data.site_xmat[s].reshape(3, 3).copy())
+    return T @ se3([0, 0, GRASP_RISE], _DOWN)
+
+
+def tip_pose(world, body: str) -> np.ndarray:
+    s = world.model.site(body + "_tip").id
+    return se3(world.data.site_xpos[s].copy(), world.data.site_xmat[s].reshape(3, 3).copy())
+
+
+def run_phases(world, plant, tree_node, params, memory, timeout: float):
+    """Generator: ticks the insertion tree once per executor tick (the skill's yield) until it
+    ends, the motion fails or ``timeout`` s pass; returns (status, reason)."""
+    from bttamp.manipulation.skills.insertion_tree import make_tree
+
+    tree = make_tree(tree_node, plant, params, memory)
+    t_end = world.time + timeout
+    while True:
+        if plant.motion.status == FAILURE:
+            tree.halt()
+            return FAILURE, plant.motion.reason
+        s = tree.tick(world.time)
+        if s == SUCCESS:
+            return SUCCESS, ""
+        if s != RUNNING:
+            reason = next((e for _, _, e in reversed(memory.log) if "FAIL" in e), "failed")
+            return FAILURE, reason
+        if world.time >= t_end:
+            tree.halt()
+            return FAILURE, f"timeout after {timeout:.0f} s"
+        yield
+
+
+def check_lock(g: ac.ConnectorGeometry) -> None:
+    if g.lock not in ARM_LOCKS:
+        raise SkillError(f"{g.category}: lock {g.lock!r} is not supported on the arm "
+                         f"({ARM_LOCKS}); use plugging 'bench' for it")  # fmt: skip
+
+
+def _params(g):
+    from bttamp.manipulation.skills.insertion_contact import (
+        connector_entry,
+        params_from_entry,
+        pull_travel,
+    )
+
+    return params_from_entry(connector_entry(g), ARM_PHASE, travel=pull_travel(g))
+
+
+def unplug_on_arm(skill, g: ac.ConnectorGeometry, body: str, hover: float, timeout=30.0):
+    """Generator (a skill's body): grasp plug ``body`` in its port by the handle, Unlock and
+    Extract it with the phases on the arm, lift it ``hover`` m; leaves ``world.held`` set.
+
+    The hole frame is where the robot holds the plug: the tip (from the grasp) shifted back
+    by the seated offset - the fingers locate the plug, no port estimate is needed."""
+    from bttamp.manipulation._skills import gripper
+    from bttamp.manipulation.skills.insertion_phases import InsertionMemory
+    from bttamp.manipulation.skills.insertion_tree import unplug_tree
+
+    w = skill.world
+    check_lock(g)
+    if getattr(w, "held", None) is not None:
+        raise SkillError(f"cannot unplug {body}: {w.held.body} is in the fingers")
+    T = grasp_pose(w, body)
+    up = se3([0, 0, hover], np.eye(3))
+    yield from gripper(skill, "open")
+    yield from skill.move(up @ T, allow=(body,))
+    yield from skill.move(T, v=0.05, allow=(body,))
+    yield from gripper(skill, "close")
+    plug = HeldPlug(g.category, body, np.linalg.inv(w.tcp_pose()) @ tip_pose(w, body))
+    w.held, w.payload = plug, (body,)
+    T_tip = w.tcp_pose() @ plug.T_tip
+    T_hole = T_tip @ se3([0, 0, -ac.insert_offset(g)], np.eye(3))
+    motion = w.run(ArmInsertionMotion(w, plug, T_hole))
+    plant = ArmInsertionPlant(w, motion, g)
+    mem = InsertionMemory()
+    status, reason = yield from run_phases(w, plant, unplug_tree(), _params(g), mem, timeout)
+    w.stop()
+    if status != SUCCESS:
+        raise SkillError(f"unplug of {body} on the arm failed: {reason}")
+    yield from skill.move(up @ w.tcp_pose(commanded=True), v=0.05, allow=(body,))
+
+
+def insert_on_arm(skill, g: ac.ConnectorGeometry, port_body: str, error, hover: float,
+                  timeout=60.0):  # fmt: skip
+    """Generator: carry the held plug to ``hover`` m over the estimated port (the true port
+    frame ``port_body`` displaced by the estimate's ``error`` (6,), as on the bench), 5 mm over
+    its mouth, then Meet/Search/Embed/Lock/PullTest on the arm. On success the fingers open and
+    the arm backs off; on failure it lifts the plug (still held) clear and raises.
+
+    Returns the insertion memory (depth, locked) through ``StopIteration.value``."""
+    from bttamp.manipulation.skills.insertion_phases import InsertionMemory
+    from bttamp.manipulation.skills.insertion_tree import insert_tree
+    from bttamp.manipulation.skills.insertion_world import mouth_height
+
+    w = skill.world
+    check_lock(g)
+    plug = getattr(w, "held", None)
+    if plug is None or plug.category != g.category:
+        raise SkillError(f"insert into {port_body}: no {g.category} plug in the fingers")
+    b = w.model.body(port_body).id
+    T_true = se3(w.data.xpos[b].copy(), w.data.xmat[b].reshape(3, 3).copy())
+    err = np.asarray(error, float)
+    T_hole = T_true @ se3(-err[:3], np.eye(3))  # true = estimate (+) error
+    T_start = T_hole @ se3([0, 0, mouth_height(g) + 0.005], np.eye(3)) @ np.linalg.inv(plug.T_tip)
+    up = se3([0, 0, hover], np.eye(3))
+    yield from skill.move(up @ T_start, allow=(plug.body,))
+    yield from skill.move(T_start, v=0.03, allow=(plug.body,))
+    yield from skill.wait(0.2)
+    motion = w.run(ArmInsertionMotion(w, plug, T_hole))
+    plant = ArmInsertionPlant(w, motion, g)
+    mem = InsertionMemory()
+    p = _params(g)
+    tree = insert_tree("spiral", p.phase.embed_attempts, p.phase.search_attempts)
+    status, reason = yield from run_phases(w, plant, tree, p, mem, timeout)
+    w.stop()
+    if status != SUCCESS:
+        yield from skill.move(up @ w.tcp_pose(commanded=True), v=0.05, allow=(plug.body,))
+        raise SkillError(f"insert into {port_body} on the arm failed: {reason}")
+    from bttamp.manipulation._skills import gripper
+
+    yield from gripper(skill, "open")
+    w.held, w.payload = None, ()
+    yield from skill.move(up @ w.tcp_pose(commanded=True), v=0.05, allow=(plug.body,))
+    return mem
+
+
+def set_connector_friction(world, friction: float = 0.3) -> None:
+    """Sliding friction of every plug and port collider in the world's model (the insertion
+    bench's plastic/metal 0.3; the arm scene compiles them at MuJoCo's default 1.0, at which a
+    plug tilted by a few mrad in a 0.1 mm clearance wedges). MuJoCo takes the larger of two
+    geoms' coefficients, so the 2F-85 pads (0.6-0.7) still grip the handle at theirs."""
+    m = world.model
+    for g in range(m.ngeom):
+        body = m.body(m.geom_bodyid[g]).name
+        root = m.body(m.body_rootid[g] if False else m.body_rootid[m.geom_bodyid[g]]).name
+        if body.startswith(("plug_", "park_", "port_")) or root.startswith("plug_"):
+            m.geom_friction[g, 0] = friction
