@@ -55,6 +55,7 @@ class Config(ExperimentConfig):
     mjx_chunk: int = 100  # control periods per scan chunk
     t_max: float = 60.0  # s simulated: longest trial of a rollout (host and MJX)
     import_dirs: list[str] = []  # run folders whose <plant>_trials.jsonl merge in (e.g. a GPU run)
+    cached_only: bool = False  # run nothing: tables from the trials found in import_dirs
 
 
 def xmlschema_fallback() -> None:
@@ -101,6 +102,7 @@ def _resumable(cfg, out, plant, trials, fn) -> None:
     with path.open("a") as f:
         for group in _groups(cfg, trials, plant):
             todo = [t for t in group if (t["category"], t["index"]) not in done]
+            todo = [] if cfg.cached_only else todo
             for t, o in zip(todo, fn(todo) if todo else [], strict=True):
                 key = (t["category"], t["index"])
                 o = {"ok": {k: bool(v) for k, v in o["ok"].items()},
