@@ -76,7 +76,7 @@ def main():
         dx = mjx.rne(mx, mjx.passive(mx, mjx.com_vel(mx, dx)))
         raw, cs = ctl.step(cs, dx, WalkCommand(jnp.stack([vx, 0.0]), jnp.zeros(())))
         kin = cassie_kinematics(ctl.indices, dx)
-        return raw, cs, kin.com_vel, kin.foot_pos
+        return raw, cs, kin.com_vel, kin.foot_axis
 
     vtick = jax.jit(jax.vmap(tick))
     nb = len(args.speeds)
@@ -104,6 +104,7 @@ def main():
         "y",
         "y_des",
         "vy",
+        "foot_yaw",
     )
     log = {k: [] for k in keys}
     c0, w0 = time.process_time(), time.time()
@@ -112,7 +113,7 @@ def main():
         vx = np.minimum(t / max(args.ramp, 1e-9), 1.0) * speeds
         qpos = np.stack([d.qpos for d in ds]).astype(np.float32)
         qvel = np.stack([d.qvel for d in ds]).astype(np.float32)
-        raw, cs, com_vel, _ = vtick(cs, qpos, qvel, jnp.full(nb, t, jnp.float32), vx)
+        raw, cs, com_vel, foot_axis = vtick(cs, qpos, qvel, jnp.full(nb, t, jnp.float32), vx)
         raw = np.asarray(raw)
         ctrl = np.clip(raw, lo, hi)
         sat += alive[:, None] & ((raw < lo) | (raw > hi))
@@ -130,7 +131,8 @@ def main():
             (t, np.asarray(com_vel)[:, 0], raw, np.asarray(cs.stance), np.asarray(cs.step_count),
              np.asarray(cs.td_pos), np.asarray(cs.td_target), np.asarray(cs.t_step),
              np.array([d.qpos[2] for d in ds]), np.asarray(cs.outputs),
-             np.asarray(cs.outputs_des), np.asarray(com_vel)[:, 1]),
+             np.asarray(cs.outputs_des), np.asarray(com_vel)[:, 1],
+             np.arctan2(np.asarray(foot_axis)[..., 1], np.asarray(foot_axis)[..., 0])),
             strict=True,
         ):  # fmt: skip
             log[k].append(v)
