@@ -126,12 +126,16 @@ class WalkingConfig:
     # pitch rate, biasing de of the swing leg pitch and braking the swing (see _passivity).
     passivity_base_rate: bool = True
     # Passivity law gains (eq. 4.17 k_P,pc, k_D,pc; eq. 3.8 order); None: kp / kd above.
+    # Measured (C plant, T = 0.3 s, 1.5 / 2.0 m/s): stance hip-yaw kp 1200 or 2400 (from
+    # 300) made the pelvis yaw swing larger (+-0.5 rad) and fell sooner; left at None.
     passivity_kp: tuple[float, ...] | None = None
     passivity_kd: tuple[float, ...] | None = None
     # Passivity: bound on the stance hip-yaw torque (joint side, N m; None: motor limit
     # only). The menagerie foot is a capsule on a condim-3 floor: two contact points, no
     # torsional friction, so the floor resists a yaw moment of at most ~mu N * 0.08 m
     # (~25 N m in single stance); the reduced model holds the foot's yaw rigidly (eq. 4.11).
+    # Measured (C plant, 1.5 / 2.0 m/s): 20 N m left the +-0.3-0.4 rad pelvis yaw swing as
+    # it was; not a fix on its own, left off.
     passivity_stance_yaw_limit: float | None = None
     pd_feedforward: float = 0.0  # PD law: scale of the Mbar qdd_r feedforward (not eq. 3.10)
 
