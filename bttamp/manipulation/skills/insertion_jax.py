@@ -811,8 +811,9 @@ class InsertionPolicy:
         The tree ticks at ``time(st)`` (= ``obs.t``) on every ``control_steps``-th call while it runs (host
         ``run_tree``), then the compliance controller (``InsertionPlant.step``) turns the
         command into the servo reference. ``tick``: None decides with ``lax.cond`` (the host
-        path); True/False is the caller's static schedule (the MJX scan), the tick then
-        applies only while the trees run.
+        path); True/False is the caller's static schedule, a traced bool its schedule inside a
+        scan (the MJX rollout: the scan index, not batched, so the branch stays a branch under
+        ``vmap``); the tick then applies only while the trees run.
         """
         x, lam, depth, st = self.observe(obs, st)
         run = st.status == RUNNING
@@ -820,9 +821,17 @@ class InsertionPolicy:
         if tick is None:
             due = (st.k % self.control_steps == 0) & run
             st = jax.lax.cond(due, lambda s: self._tick(t, x, lam, depth, s), lambda s: s, st)
-        elif tick:
-            new = self._tick(t, x, lam, depth, st)
-            st = jax.tree.map(lambda a, b: jnp.where(run, a, b), new, st)
+        elif isinstance(tick, bool):
+            if tick:
+                new = self._tick(t, x, lam, depth, st)
+                st = jax.tree.map(lambda a, b: jnp.where(run, a, b), new, st)
+        else:  # a traced flag the caller does not batch (a scan index): a real branch
+
+            def ticked(s):
+                new = self._tick(t, x, lam, depth, s)
+                return jax.tree.map(lambda a, b: jnp.where(run, a, b), new, s)
+
+            st = jax.lax.cond(tick, ticked, lambda s: s, st)
         return self._servo(obs, x, lam, st)
 
     def policy(self, obs: PlantObs, st: PolicyState):

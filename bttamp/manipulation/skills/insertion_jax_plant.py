@@ -139,7 +139,7 @@ class MjxBatch:
             x = x.at[body].set(jnp.concatenate([sign * f, tau]))
         return jnp.where(force > 0, x, 0.0)
 
-    def _phys(self, mx, d, st, tick: bool):
+    def _phys(self, mx, d, st, tick):
         from mujoco import mjx
 
         ctrl, press, st = self.policy.step(self._obs(d), st, tick)
@@ -147,10 +147,12 @@ class MjxBatch:
         return mjx.step(mx, d), st
 
     def _period(self, mx, d, st, t_max):
+        """One control period: ``control_steps`` physics steps, the tree ticking on the first
+        (a ``lax.cond`` on the scan index: one copy of ``mjx.step`` and of the tick)."""
         st = self.policy.stop(st, t_max)
-        d, st = self._phys(mx, d, st, True)  # the tick, then control_steps - 1 servo steps
-        servo = lambda c, _: (self._phys(mx, *c, False), None)  # noqa: E731
-        return jax.lax.scan(servo, (d, st), None, length=self.policy.control_steps - 1)[0]
+        steps = jnp.arange(self.policy.control_steps)
+        body = lambda c, j: (self._phys(mx, *c, j == 0), None)  # noqa: E731
+        return jax.lax.scan(body, (d, st), steps)[0]
 
     def _rollout(self, d, st, t_max: float):
         mx = self.mx
