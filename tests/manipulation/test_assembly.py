@@ -91,6 +91,35 @@ def test_executor_attach_tree_relocates_a_moved_rack_and_takes_the_driver(kin):
     assert store.holds("attached", ("ur10e", "nut_driver"))
 
 
+def test_a_fault_that_outlasts_the_attach_tree_makes_the_executor_replan(kin):
+    """The quick changer fails to lock twice (``inject_fault``): both of the attach tree's
+    attempts fail, the executor halts, records why, replans from the current knowledge base
+    (init done, attach undone) and the new plan's attach locks the driver: one replan."""
+    from bttamp.manipulation import knowledge as kb
+
+    w = _world(kin, ())
+    asm.inject_fault(w, "lock", K.DRIVER, 2)
+    cell = kb.load_knowledge(kb.PREDICATES_PATH, kb.assembly_scene_xml(0, 2, []))
+    store = kb.LogicalStore.from_cell(cell)
+    domain = pl.load_domain(predicates=cell.predicates)
+    goal = [("attached", ("ur10e", "nut_driver"))]
+    t0 = w.time
+    ex = pl.Executor(domain, store, goal, SKILLS, context=w, trees=TREES,
+                     registry=skill_registry(), advance=lambda t: w.advance(t0 + t),
+                     config=pl.ExecutorConfig(max_replans=1, dt=0.01))  # fmt: skip
+    plan = pl.Plan(pl.parse_popf("0: (init_robot ur10e) [5]\n"
+                                 "5: (attach_end_effector ur10e nut_driver rack) [20]"), "hand", 0)  # fmt: skip
+    result = ex.run(plan)
+    assert result.success, result.message
+    assert result.counters.replans == 1 and len(result.plans) == 2
+    (failure,) = result.failures
+    assert failure.item.action == "attach_end_effector" and "AttachTool" in failure.reason
+    locks = [what for _, who, what in w.log if "AttachTool" in who and "did not lock" in what]
+    assert len(locks) == 2, w.log
+    assert [i.action for i in result.plans[1].items] == ["attach_end_effector"]
+    assert mech.tool_in_hand(w.scene, w.data) == K.DRIVER
+
+
 def test_arm_unplugs_carries_and_inserts_an_iec_plug_with_the_insertion_phases(kin):
     """plugging 'arm': the 2F-85 grasps the IEC plug in its storage port, the Unlock/Extract
     phases pull it out on the arm's compliance controller, the fingers carry it and the
