@@ -20,7 +20,16 @@ Injected faults (``faults``), each once per trial:
   5 mm up (it falls back onto the tray); the nut driver reports the lost nut, and the fasten
   tree's retry fetches it again;
 * ``failed_insertion``: the first port-pose estimate of the first module port is off by
-  ``fault_insertion_error``; the insertion fails and the insert tree re-perceives and retries.
+  ``fault_insertion_error``; the insertion fails and the insert tree re-perceives and retries;
+* ``coupling_fault``: the quick changer does not lock the gripper ``fault_repeats`` (2) times;
+  both attempts of the attach tree fail, the executor halts, records why and replans from the
+  current knowledge base (the attach is undone), and the new plan's attach succeeds;
+* ``stuck_plug``: the second storage plug is seized for ``fault_repeats`` unplug attempts; the
+  unplug tree's two attempts fail and the executor replans the same way.
+
+``plugging: arm`` (the default): the gripper unplugs D-Sub/IEC from storage, carries and
+inserts them with the insertion phases on the arm (``manipulation._arm_insertion``); BNC's
+twist lock stays on the insertion bench. ``plugging: bench``: every connector on the bench.
 
 Counters per trial: behaviors (action trees started), actions (skill leaves started) and
 replans, as the thesis reports them (34 / 148 / 2 for its run).

@@ -15,9 +15,14 @@ as ``world.bench``.
 | ``DetectObject`` | perception of an object (pose into the frame store) or a port (new port-pose estimate) | unknown name |
 | ``PickObject`` | the 2F-85 on the object's grasp site, close, lift | empty grasp, collision |
 | ``PlaceObject`` | carry so that the object lands on a location (grasp offset measured), open, up | collision |
-| ``UnplugConnector`` / ``InsertConnector`` | the gripper over the plug / port in the world; contact on the insertion bench (below) | bench Unplug / Insert failed |
+| ``UnplugConnector`` / ``InsertConnector`` | ``world.plugging == "arm"`` (locks "none"): grasp, Unlock/Extract, carry, Meet/Search/Embed on the arm (``_arm_insertion``); else the bench (below) | the phases failed; a seized plug (``inject_fault``) |
 
-**Connector bridge.** The insertion skills (``skills/insertion_*``) run on their bench (a plug
+**On the arm** (``world.plugging = "arm"``, D-Sub, IEC, HDMI): the 2F-85 grasps the plug by
+its handle in the storage port, the insertion phases pull it out and insert it into the module
+port with the arm's compliance controller, the fingers carry it in between, and the contact is
+the arm scene's physics (``_arm_insertion``). Twist (BNC) and tab (RJ45) locks use the bench.
+
+**Connector bridge** (``"bench"``, and the BNC/RJ45 locks). The insertion skills (``skills/insertion_*``) run on their bench (a plug
 on a stiff 6-axis servo over one port), not on the arm. Here the arm moves to the storage plug
 or the module port in the world and the contact phase runs on a bench of the same connector
 variant with the port offset by the current port-pose estimate error; the leaf then takes the
