@@ -22,12 +22,22 @@ Blackboard (dict pytree, float32; every leaf has the same five ports, defaults `
 | ``scratch`` | (``SCRATCH``,) | the running leaf's own state (start pose, stage, timers); re-set on its first tick |
 | ``cmd`` | (31,) | the ``Command``: x_d, v_ff, lam_d, kp_x, kp_f (6 each), press |
 
-Deviations from the host phases (documented, none reached in the Table 5.4 trials measured so
-far unless stated): Meet beside the port (the tip passes the mouth by d + miss_margin with no
-contact) fails at once instead of sweeping for the port's wall; Search is the spiral of eq.
-5.12-5.14 for every strategy (the host's ``edge`` search of the rectangular ports is not
-transcribed); at most ``MAX_MISSES`` misses are remembered; the host's float64 becomes float32.
-"""
+Deviations from the host phases: Search is the spiral of eq. 5.12-5.14 for every strategy (the
+host's ``edge`` search of the rectangular ports, ``insertion_edge``, is not transcribed); at most
+``MAX_MISSES`` misses are remembered; float32 instead of float64, with a ``EPS_T`` margin on
+every duration threshold and the trial time taken as k dt (the step count), so both plants see
+the same clock. The phase transitions equal the host phases' tick for tick on a scripted contact
+world (tests/manipulation/test_insertion_jax.py); on the bench the float32 rounding shifts a
+long spiral search by a tick or two, which can change a chaotic trial's path.
+
+Measured (CPU here, 2 cores, load 18-29; ``configs/insertion_mjx.yaml``, the Table 5.4 trials of
+``insertion_table``, seed 0): the JAX policy on the C-MuJoCo bench against the host phases with
+the same spiral search on the first 10 trials of each category agrees on 49 of 50 outcomes and
+final phases (the miss: a D-Sub trial that the host phases finish at 33 s after two misses, the
+JAX policy misses four times and hits the 60 s horizon). Cost: ~0.4-0.85 ms CPU per physics step
+(a tick ~0.6 ms every 5 steps, the servo ~0.09 ms), ~5 CPU s per trial; jit of the policy 7 s
+CPU, of the tick 7 s, of the vmapped tick 13 s.
+""""""
 
 from __future__ import annotations
 
