@@ -37,7 +37,7 @@ final phases (the miss: a D-Sub trial that the host phases finish at 33 s after 
 JAX policy misses four times and hits the 60 s horizon). Cost: ~0.4-0.85 ms CPU per physics step
 (a tick ~0.6 ms every 5 steps, the servo ~0.09 ms), ~5 CPU s per trial; jit of the policy 7 s
 CPU, of the tick 7 s, of the vmapped tick 13 s.
-""""""
+"""
 
 from __future__ import annotations
 
