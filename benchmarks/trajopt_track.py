@@ -13,6 +13,17 @@ Output (``$OUT`` if set, else ``results/gait_library_track/``): ``track_results.
   scripts/gpu_run.sh python3 benchmarks/trajopt_track.py \\
       --inputs results/gait_library/full_s3/track_inputs.npz [--n 8] [--batch 0]
   MENAGERIE_ROOT=/work/shared/menagerie .venv/bin/python benchmarks/trajopt_track.py --n 2
+
+(the inputs file is under the git-ignored results/: carry it to the GPU node). Merging the
+result into a table (no solving: a new run folder with the old sweep copied in):
+
+  mkdir -p results/gait_library/full_track && \\
+    cp -r results/gait_library/full/sweep results/gait_library/full_track/
+  .venv/bin/bttamp run configs/gait_library_full.yaml run=full_track \\
+      track_results=PATH/track_results.npz
+
+CPU here (2 primitives, load ~20): 130-140 CPU s, nearly all XLA compile; neither tracked
+(see the ``_tracking`` docstring).
 """
 
 from __future__ import annotations

@@ -61,9 +61,11 @@ points, ~4.9 M; self-collision 22 k per point at 50 points; the impact map 135 k
 constraint Jacobian 0.5 s (12 %; 2.96 M instructions), IPOPT + MUMPS ~1.7 s (PDSystemSolver
 0.93 s of 2.76 s CPU inside IPOPT on one candidate) and the kinematic initial guess ~0.35 s.
 Stopping at the first feasible iterate (``acceptable_iter`` 1, objective-change and
-complementarity tests off) did not lower the iteration count (35.7 against 36): the
-iterations are spent reaching feasibility, not lowering the cost. IPOPT's ``mu_oracle=loqo``
-took 51 iterations and lost 4 of 8 verdicts. casadi's MX code generation of the whole NLP is
+complementarity tests off) saved 10 % of the iterations (35.7 against 39.6 on the same 10
+candidates, same verdicts): the iterations are spent reaching feasibility, not lowering the
+cost. Mean iterations on the first 8 of the sample (default 41.6, 7 feasible): MUMPS METIS
+ordering 38.4 (6 feasible), AMD 40.6, ``mu_init`` 0.01 41.6, ``bound_push``/``bound_frac``
+1e-3 41.5, ``mu_oracle=loqo`` 51.0 (4 feasible); none was kept. casadi's MX code generation of the whole NLP is
 424 MB of C (larger than the expanded SX's 190-220 MB): compiling the NLP is out; compiling
 the per-stage dynamics Hessian (348 k instructions) and passing it as nlpsol's ``hess_lag``
 is the remaining large lever (bounded by the Hessian's 36 %). casadi's OpenBLAS starts 3

@@ -28,6 +28,18 @@ The module needs numpy, mujoco, jax and ``bttamp.control`` / ``bttamp.sim`` only
 so the MJX stage runs on a GPU node whose wheels have no casadi: ``tracking_inputs`` (host,
 C MuJoCo) writes a small npz and ``track_primitives`` (MJX, vmapped over primitives) reads
 it; ``benchmarks/trajopt_track.py`` loads this file without importing ``bttamp.trajopt``.
+
+Measured (session 3, CPU here, 2 cores at load ~20; the first two primitives of the session-2
+library, PD law): the rollout runs (one touch-down each, not fallen, lateral CoM within
+1 cm of the target, touch-down 3-6 cm short of the target), but neither is tracked: at the end
+apex the CoM is 0.35-0.38 m past the new stance foot at 1.7-1.8 m/s against the primitive's
+0 m and 0.5 m/s (the robot pitches forward, CoM height 0.80-0.82 m against 0.88 m), with the
+gait's or the primitive's hip/CoM heights alike. These primitives start with the swing foot
+0.39 m high and 0.54 m ahead of the stance foot (median over the 671 re-checked primitives:
+0.52 m high): the OWS keyframes fix the CoM state and the foot placement only, so the apex
+swing-foot state is whatever the feasible (not optimal) IPOPT stop left. 130-140 CPU s, almost
+all XLA compile (15-21 min wall at that load); the GPU command is in
+``benchmarks/trajopt_track.py``.
 """
 
 from __future__ import annotations
