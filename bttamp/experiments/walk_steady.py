@@ -10,9 +10,11 @@ Per speed: fall, mean speed error after ``settle_s``, peak-to-valley CoM velocit
 The issue-7 targets sweep (60 s at 0-1.5 m/s) is one override away:
 ``duration_s=60 speeds=[0.0,0.25,0.5,0.75,1.0,1.25,1.5]``.
 
-Measured (session 2, CPU default, 80 s CPU): no fall; mean speed error -0.007/-0.012/-0.018
-m/s; peak-to-valley 0.047/0.053/0.065 m/s against the plan's 0.069/0.086/0.103; footstep
-error median 1.05 cm, max 1.07 cm.
+Measured (session 3, CPU default, 133 s CPU with the compile): no fall; mean speed error
++0.015/+0.021/+0.025 m/s; peak-to-valley 0.074/0.077/0.079 m/s (thesis 0.07-0.1; the plan's
+orbit 0.089/0.109/0.127 at T = 0.40/0.395/0.39 s); steps 0.396/0.391/0.384 s; footstep error
+median 0.7-0.8 cm, max 1.0 cm. Session 2 (T = 0.35 s, touch-down at 0.29 s): peak-to-valley
+0.047/0.053/0.065 m/s.
 """
 
 from __future__ import annotations
