@@ -9,17 +9,21 @@ table. Phase parameters (``PhaseParams``: gains, speeds, timeouts, attempts) are
 name in ``phase_params``; the pull test's travel limit comes from each connector's lock
 geometry (``insertion_contact.pull_travel``).
 
-Measured (session 2; 50 trials per category, seed 0, ``configs/insertion_table.yaml``, CPU
-here, 2 shared cores: 100 CPU s for the table and heat map, 378 s wall). Search ``edge``
-(``insertion_edge``: the contact-state edge location, the lead-in centring, a fine spiral;
-BNC: the spiral of eq. 5.12-5.14). Removal success with Wilson 95 %: D-Sub 96 % [87, 99]
-(Search 100 %), IEC 96 % [87, 99], BNC 100 % [93, 100] (Lock 100 %), RJ45 98 % [90, 100],
-HDMI 100 % [93, 100]. Mean cumulative search time: D-Sub 6.67 s (median 5.62; thesis 6.2),
-IEC 5.62 s (median 4.68; thesis 4.1), BNC 5.67 s (thesis 11.0). The same trials with the
-session-1 spiral alone (``strategy=spiral``): D-Sub 60 %, IEC 88 %, BNC 100 %, RJ45 96 %,
-HDMI 100 %; search D-Sub 14.8 s, IEC 17.0 s (278 CPU s). Left: wide D-Sub/IEC variants with
-~1 deg relative yaw, where the plug's corners exceed the clearance and the lead-in probes do
-not always turn it into line (Embed jams or the search never enters).
+Measured (session 3; 50 trials per category, ``configs/insertion_table.yaml``, CPU here, 2
+shared cores at load ~20-27). Search ``edge`` (``insertion_edge``: contact-state edge location,
+lead-in probes with rest-gated yaw compliance, a yaw sweep when centred but not in, a fine
+spiral; BNC: the spiral of eq. 5.12-5.14), Embed with a yaw wiggle on stalls and a 1.5 deg
+roll/pitch compliance bound. Seed 0 (``results/insertion_table/s3_final50``): every phase of
+every category 100 % [93, 100] (250/250 inserted and removed); mean (median) cumulative search
+D-Sub 5.69 s (4.60; thesis 6.2), IEC 4.27 s (3.91; thesis 4.1), BNC 5.60 s (2.96; thesis
+11.0), RJ45 3.71 s, HDMI 2.63 s; embed D-Sub 6.86, IEC 5.56, BNC 6.96 s; BNC lock 8.51 s
+(thesis 22.4), unlock 1.05 s (22.7). Table 120 CPU s, heat map 12 CPU s (24 trials, mean
+success 0.96: one of the 2 trials at 3 deg, 70 % failed), 132 CPU s in all (1360 s wall). Seed 1
+(``s3_seed1``): 250/250 again; search D-Sub 5.71 s (5.02), IEC 4.67 s (4.39), BNC 5.03 s
+(3.85); 118 CPU s. The PBVS Meet (``meet=pbvs``; ``insertion_pbvs``): ``s3_pbvs_noisy10``
+(measurement model, 10 per category) and ``s3_pbvs_camera5`` (rendered, 5 per category), all
+inserted and removed, search 2.1-2.9 s. Session 2 for comparison: D-Sub and IEC 96 %, search
+6.67 and 5.62 s.
 """
 
 from __future__ import annotations

@@ -27,6 +27,14 @@ fiducial detector (``manipulation.detect_markers``); ``NoisySensor`` is its meas
 for runs without rendering. Measured on the bench (CPU here, 320 x 240, marker 12 mm at
 ~0.115 m): rendering 0.06-0.2 CPU s per image, PnP position error 0.05-0.2 mm, tilt 1-5 deg.
 
+Measured in the Table 5.4 experiment (session 3, ``meet=pbvs``, edge search, seed 0, CPU here,
+2 shared cores at load ~20): the measurement model, 10 trials per category: 50/50 inserted and
+removed, cumulative meet 1.6-2.4 s (the servo converges in ~1.1-1.4 s from errors up to 28 mm,
+~12-14 images), search 2.2-2.7 s (the edge search's first probe finds the lead-in in the
+hole; with the linear meet 2.6-5.7 s), 19 CPU s; the rendered camera, 5 per category: 25/25, search
+2.1-2.9 s, 21 CPU s (0.8 s per trial). Results: ``results/insertion_table/s3_pbvs_noisy10``,
+``s3_pbvs_camera5``.
+
 Units: m, rad, s; poses (6,) position and rotation vector in the hole frame.
 """
 
