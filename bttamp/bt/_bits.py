@@ -44,7 +44,9 @@ MAX_NODES = 1024
 # Layout knobs for the tests: bit offset of the first node, and whether subtrees of <= 32
 # nodes are kept inside one word. An offset without alignment makes small trees straddle
 # words, so the carry/broadcast paths of large trees run on trees a property test can draw.
-_LAYOUT = {"offset": 0, "align": True}
+# ``ripple``: carries ripple across at most this many word boundaries of one level, else
+# they go through a carry-lookahead (constant depth; 1000 nodes: compile 7 min -> see docs).
+_LAYOUT = {"offset": 0, "align": True, "ripple": 3}
 _CURSOR = (M.SEQUENCE, M.SEQUENCE_WITH_MEMORY, M.FALLBACK)
 _GATED = (M.TIMEOUT, M.RUN_ONCE, M.PRECONDITION)  # decorators that may not tick their child
 
@@ -78,6 +80,19 @@ def _col(a, nb: int):
     return a.reshape(a.shape + (1,) * nb)
 
 
+def _add_lookahead(a, b, cross):
+    """a + b as :func:`_add`, carries through a carry-lookahead over the words (W <= 32):
+    constant depth, for runs that cross many words (a ripple there is O(W^2) once fused)."""
+    s = a + b
+    lanes = _col(np.arange(a.shape[0], dtype=np.uint32), a.ndim - 1)
+    allow = np.uint32(sum(1 << w for w in cross))  # words whose carry-out may pass on
+    g = ((s < a).astype(U32) << lanes).sum(0, dtype=U32) & allow  # words that carry out
+    p = ((s == np.uint32(0xFFFFFFFF)).astype(U32) << lanes).sum(0, dtype=U32) & allow
+    x = g | p
+    carry_in = (x + g) ^ x ^ g  # binary addition of the carry chain itself
+    return s + ((carry_in[None] >> lanes) & 1)
+
+
 def _add(a, b, cross=()):
     """(W, *batch) uint32 words as one little-endian integer: a + b, where a carry may only
     cross the word boundaries in ``cross`` (w: from word w into w + 1); elsewhere the words
@@ -85,6 +100,8 @@ def _add(a, b, cross=()):
     s = a + b
     if not cross:
         return s
+    if len(cross) > _LAYOUT["ripple"]:
+        return _add_lookahead(a, b, cross)
     rows, c = [], None
     for w in range(s.shape[0]):
         sw, aw = s[w], a[w]
@@ -169,6 +186,9 @@ class BitTick:
             counter[0] += 1
 
         post(0, False)
+        if counter[0] > 32 * 32 and _LAYOUT["align"]:  # the lookahead needs W <= 32
+            pos, low, counter = [0] * n, [0] * n, [int(_LAYOUT["offset"])]
+            post(0, True)
         self.pos = np.array(pos, np.int32)
         self.low = np.array(low, np.int32)  # a node's run (subtree, padding bits included)
         self.w = (counter[0] + 31) // 32

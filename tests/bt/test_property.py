@@ -144,14 +144,14 @@ ROBOTS = 3
 @given(
     desc=descriptions(),
     scripts=st.lists(scripts(), min_size=ROBOTS, max_size=ROBOTS),
-    straddle=st.sampled_from([False, True, True]),
+    straddle=st.sampled_from([None, "ripple", "lookahead"]),
 )
 def test_static_engine_agrees_with_reference(desc, scripts, straddle):
     """The bit-parallel static tick (``tick_batch``, robots on the last axis) against the
     reference, robot by robot: statuses, halt sets, and the error flags stay clear. With
     ``straddle`` the tree's middle bit sits on the 32-bit word boundary (no word alignment),
-    so runs cross it: the ripple carries, word-wide broadcasts and cross-word decorator
-    shifts that trees of > 32 nodes use."""
+    so runs cross it: the carries (rippled, or through the carry-lookahead), word-wide
+    broadcasts and cross-word decorator shifts that trees of > 32 nodes use."""
     from bt_scripted import JAX_LEAVES
 
     from bttamp.bt import _bits
@@ -160,7 +160,8 @@ def test_static_engine_agrees_with_reference(desc, scripts, straddle):
     note(render_ascii(tree))
     old = dict(_bits._LAYOUT)
     if straddle:
-        _bits._LAYOUT.update(offset=max(0, 32 - len(tree) // 2), align=False)
+        ripple = 3 if straddle == "ripple" else 0
+        _bits._LAYOUT.update(offset=max(0, 32 - len(tree) // 2), align=False, ripple=ripple)
     try:
         c = bt.compile(tree, JAX_LEAVES, static=True)
     finally:
