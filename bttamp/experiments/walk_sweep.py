@@ -7,7 +7,8 @@ holds. Per robot: survival, mean speed after the ramp + ``settle_s``, peak-to-va
 velocity, footstep error and saturation; plots commanded against achieved speed with
 survival, and the CoM velocity at the highest speed per law (the thesis' 2 m/s panel).
 
-CPU default: 3 speeds x 5 s per law (two compiles; the passivity one is the heavier). The issue-7 targets (60 s, 0-1.5 m/s PD; 0-2 m/s
+CPU default: 3 speeds x 5 s per law (one compile holding both controllers; session 3: 133 s CPU
+for the compile and 1 s of 2 robots). The issue-7 targets (60 s, 0-1.5 m/s PD; 0-2 m/s
 passivity) are one override away, e.g. on a GPU
 ``speeds=[0.0,0.25,0.5,0.75,1.0,1.25,1.5,1.75,2.0] duration_s=60 seeds=4``.
 
