@@ -52,6 +52,7 @@ class Config(ExperimentConfig):
     host_categories: list[str] = []  # host plants run only these (the sampler draws all); []: all
     mjx: bool = False  # the JAX policy on the MJX bench, batched per variant
     mjx_trials: int | None = None  # per category, the first ones (None: all)
+    mjx_categories: list[str] = []  # MJX runs only these (the sampler draws all); []: all
     mjx_chunk: int = 100  # control periods per scan chunk
     t_max: float = 60.0  # s simulated: longest trial of a rollout (host and MJX)
     import_dirs: list[str] = []  # run folders whose <plant>_trials.jsonl merge in (e.g. a GPU run)
@@ -119,13 +120,14 @@ def _resumable(cfg, out, plant, trials, fn) -> None:
 
 
 def _groups(cfg, trials, plant):
-    """Host plants: one trial at a time, per category the first ``host_trials``; MJX: per
-    category the first ``mjx_trials``, one group (one batched rollout) per connector variant."""
+    """Host plants: one trial at a time, per category (``host_categories``) the first
+    ``host_trials``; MJX: per category (``mjx_categories``) the first ``mjx_trials``, one group
+    (one batched rollout) per connector variant."""
     if plant != "mjx":
         n, cats = cfg.host_trials, cfg.host_categories or cfg.categories
         return [[t] for t in trials if (n is None or t["index"] < n) and t["category"] in cats]
     out = []
-    for cat in cfg.categories:
+    for cat in cfg.mjx_categories or cfg.categories:
         sel = [t for t in trials if t["category"] == cat]
         sel = sel if cfg.mjx_trials is None else sel[: cfg.mjx_trials]
         for v in sorted({t["g"].name for t in sel}):
