@@ -80,7 +80,8 @@ def test_pd_walks_without_falling_at_commanded_speed(walk_logs, which):
     new = np.flatnonzero(np.diff(log.step_count) > 0) + 1
     durations = log.t_step[new[log.time[new] > SETTLE] - 1]
     assert durations.size >= 4
-    period = WalkingConfig().step_period
+    cfg = WalkingConfig()  # T scheduled with the commanded speed (step_period_slope)
+    period = np.clip(cfg.step_period + cfg.step_period_slope * SPEED, 0.25, 0.5)
     np.testing.assert_allclose(durations.mean(), period, rtol=0.1)
 
 
