@@ -19,3 +19,13 @@ mjx: false              # JAX policy on MJX, batched; GPU: mjx=true (CPU: compil
 mjx_trials: null        # per category (null: all)
 mjx_chunk: 100          # control periods (5 physics steps each) per scan chunk
 t_max: 60.0             # s simulated, longest trial
+host_trials: null       # per category on the host plants (null: all)
+host_categories: []     # host plants run only these ([]: all; the sampler always draws all)
+mjx_categories: []      # MJX runs only these ([]: all)
+import_dirs: []         # run folders whose <plant>_trials.jsonl merge in (resume, GPU runs)
+cached_only: false      # true: run nothing, tables from import_dirs
+# GPU (MJX only; one compile per connector variant), then merge here with cached_only:
+#   scripts/gpu_run.sh python3 -m bttamp.cli run configs/insertion_mjx.yaml run=gpu_bnc \
+#     host=false host_phases=false mjx=true mjx_categories=[bnc] results_dir=${OUT:-results}
+#   .venv/bin/bttamp run configs/insertion_mjx.yaml run=merged_gpu cached_only=true mjx=true \
+#     import_dirs=[results/insertion_mjx/merged,<OUT>/insertion_mjx/gpu_bnc]

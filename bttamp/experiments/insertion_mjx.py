@@ -14,8 +14,20 @@ the two plants (same removal outcome and same final phase), with the time the sw
 The JAX Search is the spiral of eq. 5.12-5.14 (the host's edge search is not transcribed), so
 compare it with the host phases under ``host_strategy: spiral`` and ``edge``.
 
-CPU here: ``mjx: false`` (the MJX bench compiles in ~325 s and steps at ~28 ms per env here),
-or ``mjx_trials: 2`` with one variant. GPU: the full 5 x 50 (see ``configs/insertion_mjx.yaml``).
+Measured (session 3, CPU here, 2 cores at load 18-29, seed 0, the default config; host plants
+split over processes with ``host_categories``/``host_trials`` and merged with ``cached_only`` +
+``import_dirs``): the JAX policy on the C-MuJoCo bench, insert + unplug within the 60 s horizon,
+Wilson 95 %: D-Sub 67 % [49, 81] (first 30 trials), IEC 80 % [63, 90] (30), BNC 100 % [93, 100]
+(50), RJ45 96 % [87, 99] (50), HDMI 100 % [93, 100] (50); mean cumulative search time D-Sub
+15.0 s, IEC 15.6 s, BNC 5.9 s (thesis 6.2 / 4.1 / 11.0 s). The host phases with the same spiral
+on all 50: D-Sub 68 %, IEC 88 %, BNC 100 %, RJ45 96 %, HDMI 98 % (their edge search, session
+2: 96 / 96 / 100 / 98 / 100 %). Per-trial agreement JAX policy vs host phases (same removal
+outcome and final phase) on the 210 common trials: 98.1 % (D-Sub 29/30, IEC 28/30, the others
+149/150); the differences are long spiral searches whose float32 path drifts from the float64
+one, and trials the host phases finish after 60 s. Cost: ~1,200 CPU s for the 210 JAX-policy
+trials (~5 CPU s each), ~265 CPU s for the host phases' 250. The MJX plant was not run to the
+end here (its CPU compile did not finish in the session); the GPU command is in
+``configs/insertion_mjx.yaml``.
 """
 
 from __future__ import annotations
