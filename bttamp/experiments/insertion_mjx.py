@@ -111,8 +111,13 @@ def _resumable(cfg, out, plant, trials, fn) -> None:
     done = {}
     for d in cfg.import_dirs:
         _load(pathlib.Path(d) / f"{plant}_trials.jsonl", done)
-    _load(path, done)
+    own = {}
+    _load(path, own)
     with path.open("a") as f:
+        for key, o in done.items():  # imported outcomes are copied in: a merged run holds all
+            if key not in own:
+                f.write(json.dumps({"category": key[0], "index": key[1], "outcome": o}) + "\n")
+        done.update(own)
         for group in _groups(cfg, trials, plant):
             todo = [t for t in group if (t["category"], t["index"]) not in done]
             todo = [] if cfg.cached_only else todo
