@@ -13,7 +13,8 @@ search_pitch: 0.0006    # m per turn
 search_speed: 0.03      # m/s
 timeout: 120.0          # s simulated per skill (Insert, then Unplug)
 phase_params: {}        # PhaseParams overrides by name (defaults: insertion_contact.PhaseParams;
-                        # session 3: edge_move_speed 0.1, speed_limit 0.1 m/s, yaw sweep/wiggle on)
+                        # session 3: edge_speed 0.04, edge_move_speed 0.1, speed_limit 0.1 m/s,
+                        # yaw sweep and Embed wiggle on)
 heatmap_position: [0.1, 0.3, 0.5, 0.7]
 heatmap_angle_deg: [0.0, 1.5, 3.0]
 heatmap_trials: 1

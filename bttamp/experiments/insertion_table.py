@@ -9,21 +9,23 @@ table. Phase parameters (``PhaseParams``: gains, speeds, timeouts, attempts) are
 name in ``phase_params``; the pull test's travel limit comes from each connector's lock
 geometry (``insertion_contact.pull_travel``).
 
-Measured (session 3; 50 trials per category, ``configs/insertion_table.yaml``, CPU here, 2
-shared cores at load ~20-27). Search ``edge`` (``insertion_edge``: contact-state edge location,
-lead-in probes with rest-gated yaw compliance, a yaw sweep when centred but not in, a fine
-spiral; BNC: the spiral of eq. 5.12-5.14), Embed with a yaw wiggle on stalls and a 1.5 deg
-roll/pitch compliance bound. Seed 0 (``results/insertion_table/s3_final50``): every phase of
-every category 100 % [93, 100] (250/250 inserted and removed); mean (median) cumulative search
-D-Sub 5.69 s (4.60; thesis 6.2), IEC 4.27 s (3.91; thesis 4.1), BNC 5.60 s (2.96; thesis
-11.0), RJ45 3.71 s, HDMI 2.63 s; embed D-Sub 6.86, IEC 5.56, BNC 6.96 s; BNC lock 8.51 s
-(thesis 22.4), unlock 1.05 s (22.7). Table 120 CPU s, heat map 12 CPU s (24 trials, mean
-success 0.96: one of the 2 trials at 3 deg, 70 % failed), 132 CPU s in all (1360 s wall). Seed 1
-(``s3_seed1``): 250/250 again; search D-Sub 5.71 s (5.02), IEC 4.67 s (4.39), BNC 5.03 s
-(3.85); 118 CPU s. The PBVS Meet (``meet=pbvs``; ``insertion_pbvs``): ``s3_pbvs_noisy10``
-(measurement model, 10 per category) and ``s3_pbvs_camera5`` (rendered, 5 per category), all
-inserted and removed, search 2.1-2.9 s. Session 2 for comparison: D-Sub and IEC 96 %, search
-6.67 and 5.62 s.
+Measured (session 3; 50 trials per category, ``configs/insertion_table.yaml`` defaults, CPU
+here, 2 shared cores at load ~20-28). Search ``edge`` (``insertion_edge``: contact-state edge
+location at ``edge_speed`` 0.04 m/s, straight moves at 0.1 m/s, lead-in probes with
+rest-gated yaw compliance, a yaw sweep when centred but not in, a fine spiral; BNC: the spiral
+of eq. 5.12-5.14), Embed with a yaw wiggle on stalls and a 1.5 deg roll/pitch compliance
+bound. Seed 0 (``results/insertion_table/s3_edge40_seed0``): every phase of every category
+100 % [93, 100] (250/250 inserted and removed); mean (median) cumulative search D-Sub 5.03 s
+(3.92; thesis 6.2), IEC 3.55 s (3.55; thesis 4.1), BNC 5.60 s (2.96; thesis 11.0), RJ45
+3.13 s, HDMI 2.68 s; embed D-Sub 6.24 s (6.7), IEC 4.84 s (6.9), BNC 6.96 s (13.8); BNC lock
+8.51 s (22.4), unlock 1.05 s (22.7). Seed 1 (``s3_edge40_seed1``): 250/250 again; search
+D-Sub 4.83 s (3.89), IEC 3.84 s (3.69), BNC 5.03 s (3.85); table 120 CPU s. The same with
+``edge_speed`` 0.03 (``s3_final50``, ``s3_seed1``): 250/250 on both seeds, search D-Sub 5.69 /
+5.71 s, IEC 4.27 / 4.67 s; table 120 CPU s, heat map 12 CPU s (24 trials, mean success 0.96:
+one of the 2 trials at 3 deg, 70 % failed), 132 CPU s in all. The PBVS Meet (``meet=pbvs``;
+``insertion_pbvs``): ``s3_pbvs_noisy10`` (measurement model, 10 per category) and
+``s3_pbvs_camera5`` (rendered, 5 per category), all inserted and removed, search 2.1-2.9 s.
+Session 2 for comparison: D-Sub and IEC 96 %, search 6.67 and 5.62 s.
 """
 
 from __future__ import annotations

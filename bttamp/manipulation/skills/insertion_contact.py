@@ -172,7 +172,7 @@ class PhaseParams:
     pull_duration: float = 0.5
     extract_speed: float = 0.01
     extract_force: float = 3.0
-    edge_speed: float = 0.03
+    edge_speed: float = 0.04
     edge_lag: float = 0.012
     edge_block: float = 3.0
     edge_travel: float = 1.0e-3
