@@ -18,13 +18,15 @@ bound. Seed 0 (``results/insertion_table/s3_edge40_seed0``): every phase of ever
 100 % [93, 100] (250/250 inserted and removed); mean (median) cumulative search D-Sub 5.03 s
 (3.92; thesis 6.2), IEC 3.55 s (3.55; thesis 4.1), BNC 5.60 s (2.96; thesis 11.0), RJ45
 3.13 s, HDMI 2.68 s; embed D-Sub 6.24 s (6.7), IEC 4.84 s (6.9), BNC 6.96 s (13.8); BNC lock
-8.51 s (22.4), unlock 1.05 s (22.7). Seed 1 (``s3_edge40_seed1``): 250/250 again; search
-D-Sub 4.83 s (3.89), IEC 3.84 s (3.69), BNC 5.03 s (3.85); table 120 CPU s. The same with
+8.51 s (22.4), unlock 1.05 s (22.7); table 123 CPU s, heat map 11 CPU s (24 trials, mean
+success 0.96: one of the 2 trials at 3 deg, 70 % failed), 133 CPU s in all (954 s wall). Seed 1
+(``s3_edge40_seed1``): 250/250 again; search D-Sub 4.83 s (3.89), IEC 3.84 s (3.69), BNC
+5.03 s (3.85); table 120 CPU s. The same with
 ``edge_speed`` 0.03 (``s3_final50``, ``s3_seed1``): 250/250 on both seeds, search D-Sub 5.69 /
-5.71 s, IEC 4.27 / 4.67 s; table 120 CPU s, heat map 12 CPU s (24 trials, mean success 0.96:
-one of the 2 trials at 3 deg, 70 % failed), 132 CPU s in all. The PBVS Meet (``meet=pbvs``;
+5.71 s, IEC 4.27 / 4.67 s; 132 CPU s with the heat map (same 0.96). The PBVS Meet (``meet=pbvs``;
 ``insertion_pbvs``): ``s3_pbvs_noisy10`` (measurement model, 10 per category) and
-``s3_pbvs_camera5`` (rendered, 5 per category), all inserted and removed, search 2.1-2.9 s.
+``s3_pbvs_camera5`` (rendered, 5 per category; both at edge_speed 0.03), all inserted and
+removed, search 2.1-2.9 s.
 Session 2 for comparison: D-Sub and IEC 96 %, search 6.67 and 5.62 s.
 """
 
