@@ -9,6 +9,13 @@ trials in ``lax.scan``, chunks under a ``while_loop`` until every trial's trees 
 (``run_host``); it prints each trial's final phase on both plants, the outcome agreement and the
 times (``--json PATH`` writes them).
 
+Measured ``--policy``, CPU here (load ~25): BNC variant 0, batch 2, ``--t-max 1``: compile 986 s
+wall (one slow XLA CPU compile of the vmapped scan of policy + ``mjx.step``), rollout 1000 steps
+in 250 s wall; both trials end the 1 s horizon in Search on both plants with the same Meet times
+(0.54 s, 0.57 s): agreement 2/2 (a pipeline check, not a Table 5.4 number). GPU (the lead):
+``scripts/gpu_run.sh python3 benchmarks/insertion_mjx_bench.py --policy --category bnc
+--batch 50 --t-max 20 --json ${OUT:-results}/benchmarks/insertion_mjx_policy_bnc.json``.
+
 Only the physics half of the batched Table 5.4 run: the bench of ``insertion_world`` (one port,
 the plug on a stiff 6-axis servo, F/T at the tip) is put into MJX unchanged, ``--batch`` copies
 start at different hand offsets (the position error, uniform up to ``--error`` x the connector

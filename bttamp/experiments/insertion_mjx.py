@@ -25,8 +25,9 @@ on all 50: D-Sub 68 %, IEC 88 %, BNC 100 %, RJ45 96 %, HDMI 98 % (their edge sea
 outcome and final phase) on the 210 common trials: 98.1 % (D-Sub 29/30, IEC 28/30, the others
 149/150); the differences are long spiral searches whose float32 path drifts from the float64
 one, and trials the host phases finish after 60 s. Cost: ~1,200 CPU s for the 210 JAX-policy
-trials (~5 CPU s each), ~265 CPU s for the host phases' 250. The MJX plant was not run to the
-end here (its CPU compile did not finish in the session); the GPU command is in
+trials (~5 CPU s each), ~265 CPU s for the host phases' 250. The MJX plant ran only as a
+pipeline check here (``benchmarks/insertion_mjx_bench.py --policy``: 2 BNC trials, 1 s horizon,
+compile 986 s wall, the same Meet times as the host); the GPU command is in
 ``configs/insertion_mjx.yaml``.
 """
 

@@ -167,7 +167,8 @@ class MjxBatch:
                                 length=self.chunk)[0]  # fmt: skip
 
         def going(carry):
-            return jnp.any(carry[1].status == RUNNING)
+            st = carry[1]
+            return jnp.any((st.status == RUNNING) & (self.policy.time(st) < t_max - 1e-6))
 
         return jax.lax.while_loop(going, chunk, (d, st))
 
