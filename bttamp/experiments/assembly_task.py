@@ -41,6 +41,14 @@ every fault recovered by its behavior tree (0 replans); 22 behaviors and 49-50 a
 engine CPU time 0.07-0.36 s over 10 separate plans of this problem); 345-368 s simulated and
 114-126 s CPU per trial. The bench also failed once on its own (a D-Sub set-up search at 1 mm
 error, seed 0), recovered by the unplug tree's retry.
+
+Session 3, ``plugging: arm`` with all five faults (CPU here, load 24-33; two trials finished by
+the deadline): seed 5 reached the goal with a valid output, 24 behaviors / 57 actions /
+2 replans (coupling_fault, stuck_plug), 401 s simulated, 186 s CPU; seed 0 failed: after the
+faulty 30 mm first estimate the D-Sub's wall search failed on the module face, and every later
+arm insertion "missed the port" until the replans ran out (3 replans, 217 s CPU). That run
+predates the in-hand re-perception of the grasp before each attempt (``_arm_insertion``),
+which alone does not fix the case in a one-off check.
 """
 
 from __future__ import annotations

@@ -265,6 +265,10 @@ def insert_on_arm(skill, g: ac.ConnectorGeometry, port_body: str, error, hover: 
     plug = getattr(w, "held", None)
     if plug is None or plug.category != g.category:
         raise SkillError(f"insert into {port_body}: no {g.category} plug in the fingers")
+    # in-hand perception before each attempt (the sim state stands in for keypoint
+    # perception, as for every object pose here): a failed attempt that pressed the plug on
+    # the module face can slip it in the pads, and a stale grasp misses every later attempt
+    plug.T_tip = np.linalg.inv(w.tcp_pose()) @ tip_pose(w, plug.body)
     b = w.model.body(port_body).id
     T_true = se3(w.data.xpos[b].copy(), w.data.xmat[b].reshape(3, 3).copy())
     err = np.asarray(error, float)
