@@ -9,6 +9,13 @@ peak-to-valley, fall time, step time and saturated ticks per motor.
         --speeds 0.5 1.0 1.5 2.0 --seconds 60 --out results/walk_passivity/s3_60s.json \
         --set step_period=0.3 max_step=0.8
 
+Measured (session 3, CPU here, 2 cores at load 20-30; 669 s CPU, 5002 s wall with a 7 min
+compile), ``--seconds 60 --set step_period=0.3 max_step=0.8``, passivity_base_rate on:
+0.5 m/s no fall, speed error -0.0005 m/s, footsteps 1.2 / 1.3 cm, peak-to-valley 0.088;
+1.0 m/s no fall, -0.0013 m/s, 3.9 / 5.6 cm, 0.090; 1.5 and 2.0 m/s fell at 4.1 and 4.0 s.
+Saturated ticks of 120k: knees 15k each at 0.5 m/s, 3k at 1.0 m/s (right after
+touch-down); after a fall the counts keep running.
+
 On a GPU: ``scripts/gpu_run.sh python3 scripts/walk_passivity_mjx.py ...`` (writes under
 ``$OUT`` when it is set).
 """
