@@ -15,6 +15,11 @@ Measured (session 3, CPU default, 133 s CPU with the compile): no fall; mean spe
 orbit 0.089/0.109/0.127 at T = 0.40/0.395/0.39 s); steps 0.396/0.391/0.384 s; footstep error
 median 0.7-0.8 cm, max 1.0 cm. Session 2 (T = 0.35 s, touch-down at 0.29 s): peak-to-valley
 0.047/0.053/0.065 m/s.
+
+Session 3, 60 s (``run=s3_60s_lo/s3_60s_hi duration_s=60 ramp_s=2 settle_s=4
+record_every=20``, 4 speeds per run, 370 / 385 s CPU): no fall at 0-1.5 m/s in 0.25 steps;
+speed error +0.000..+0.002 m/s; footstep error median 0.4-2.2 cm, max 2.4 cm; peak-to-valley
+0.055/0.064/0.072/0.075/0.082/0.096/0.137 m/s; 2.0 m/s fell at 4.4 s.
 """
 
 from __future__ import annotations
