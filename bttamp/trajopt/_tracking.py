@@ -328,6 +328,7 @@ def track_primitives(
         cfg = dataclasses.replace(
             base,
             step_period=2.0 * durations[1],
+            step_period_slope=0.0,  # T is the primitive's, not speed-scheduled
             hip_height=kin.hip_pos[stance, 2] - foot_z if match_height else base.hip_height,
             com_height=kin.com[2] - foot_z if match_height else base.com_height,
         )
