@@ -61,14 +61,11 @@ def test_bench_bridge_fails_a_wrong_port_estimate_and_succeeds_after_reperceptio
     assert bridge.results["module_port0"]["ok"] and bridge.results["module_port0"]["locked"]
 
 
-def test_executor_attach_tree_relocates_a_moved_rack_and_takes_the_driver(kin):
-    """A two-action plan on the world: the rack is moved after the survey, so the first attach
-    does not seat; the tree's fallback re-measures the rack and the retry locks the driver."""
+def _run_attach_plan(w, max_replans: int):
+    """Runs the plan init_robot -> attach_end_effector(nut_driver) on world ``w`` through the
+    executor with the assembly trees; returns (result, logical store)."""
     from bttamp.manipulation import knowledge as kb
 
-    w = _world(kin, ())
-    shift = np.array([0.012, -0.01, 0.0])
-    asm.move_rack(w, shift)
     cell = kb.load_knowledge(kb.PREDICATES_PATH, kb.assembly_scene_xml(0, 2, []))
     store = kb.LogicalStore.from_cell(cell)
     domain = pl.load_domain(predicates=cell.predicates)
@@ -76,10 +73,19 @@ def test_executor_attach_tree_relocates_a_moved_rack_and_takes_the_driver(kin):
     t0 = w.time
     ex = pl.Executor(domain, store, goal, SKILLS, context=w, trees=TREES,
                      registry=skill_registry(), advance=lambda t: w.advance(t0 + t),
-                     config=pl.ExecutorConfig(max_replans=0, dt=0.01))  # fmt: skip
+                     config=pl.ExecutorConfig(max_replans=max_replans, dt=0.01))  # fmt: skip
     plan = pl.Plan(pl.parse_popf("0: (init_robot ur10e) [5]\n"
                                  "5: (attach_end_effector ur10e nut_driver rack) [20]"), "hand", 0)  # fmt: skip
-    result = ex.run(plan)
+    return ex.run(plan), store
+
+
+def test_executor_attach_tree_relocates_a_moved_rack_and_takes_the_driver(kin):
+    """A two-action plan on the world: the rack is moved after the survey, so the first attach
+    does not seat; the tree's fallback re-measures the rack and the retry locks the driver."""
+    w = _world(kin, ())
+    shift = np.array([0.012, -0.01, 0.0])
+    asm.move_rack(w, shift)
+    result, store = _run_attach_plan(w, max_replans=0)
     assert result.success, result.message
     assert mech.tool_in_hand(w.scene, w.data) == K.DRIVER
     reasons = [what for _, who, what in w.log if "AttachTool" in who and "FAILURE" in what]
@@ -95,21 +101,9 @@ def test_a_fault_that_outlasts_the_attach_tree_makes_the_executor_replan(kin):
     """The quick changer fails to lock twice (``inject_fault``): both of the attach tree's
     attempts fail, the executor halts, records why, replans from the current knowledge base
     (init done, attach undone) and the new plan's attach locks the driver: one replan."""
-    from bttamp.manipulation import knowledge as kb
-
     w = _world(kin, ())
     asm.inject_fault(w, "lock", K.DRIVER, 2)
-    cell = kb.load_knowledge(kb.PREDICATES_PATH, kb.assembly_scene_xml(0, 2, []))
-    store = kb.LogicalStore.from_cell(cell)
-    domain = pl.load_domain(predicates=cell.predicates)
-    goal = [("attached", ("ur10e", "nut_driver"))]
-    t0 = w.time
-    ex = pl.Executor(domain, store, goal, SKILLS, context=w, trees=TREES,
-                     registry=skill_registry(), advance=lambda t: w.advance(t0 + t),
-                     config=pl.ExecutorConfig(max_replans=1, dt=0.01))  # fmt: skip
-    plan = pl.Plan(pl.parse_popf("0: (init_robot ur10e) [5]\n"
-                                 "5: (attach_end_effector ur10e nut_driver rack) [20]"), "hand", 0)  # fmt: skip
-    result = ex.run(plan)
+    result, store = _run_attach_plan(w, max_replans=1)
     assert result.success, result.message
     assert result.counters.replans == 1 and len(result.plans) == 2
     (failure,) = result.failures
