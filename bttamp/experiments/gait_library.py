@@ -65,6 +65,9 @@ class Config(ExperimentConfig):
     max_iter: int = 150  # IPOPT iterations per attempt
     stall_iter: int = 60  # give up after this many iterations if still infeasible (0: never)
     stall_viol: float = 0.1  # ... by more than this (constraint units: m, N m, ...)
+    # OWSConfig.swing_apex: the swing foot mid-swing at both apexes (height, box around the
+    # stance foot); false reproduces (and resumes) the sweeps solved before it existed
+    swing_apex: bool = True
     warm_start: bool = False  # warm-start from neighbours (measured slower than cold)
     cold_retry: bool = True  # retry a failed warm start cold
     order: bool = True  # chain candidates by boundary-parameter distance
@@ -111,7 +114,8 @@ def ows_config(cfg: Config):
 
     return OWSConfig(n_intervals=cfg.n_intervals, collision_substeps=cfg.collision_substeps,
                      termination=cfg.termination, max_iter=cfg.max_iter,
-                     stall_iter=cfg.stall_iter, stall_viol=cfg.stall_viol)  # fmt: skip
+                     stall_iter=cfg.stall_iter, stall_viol=cfg.stall_viol,
+                     swing_apex=cfg.swing_apex)  # fmt: skip
 
 
 def run(cfg: Config, out: RunDir) -> dict:

@@ -160,6 +160,14 @@ class OWSConfig:
     guess_forces: bool = False
     warm_mu_init: float = 1e-3  # IPOPT mu_init of warm-started solves (cold: IPOPT's 0.1)
     ipopt_extra: tuple[tuple[str, object], ...] = ()  # further IPOPT options (name, value)
+    # Apex swing-foot pose (``OWSProblem._swing_apex``): at both keyframes the swing foot is
+    # mid-swing, its toe and heel swing_apex_height above the ground (m, lowest capsule point)
+    # and its centre within swing_apex_box = (|dx|, |dy|) m of the stance-foot centre. Off,
+    # the apex swing foot was free: 0.42 m high and 0.69 m ahead of the stance foot (medians
+    # of the session-2 library's 677 feasible start apexes, for 0.30 m steps).
+    swing_apex: bool = True
+    swing_apex_height: tuple[float, float] = (0.05, 0.13)
+    swing_apex_box: tuple[float, float] = (0.15, 0.35)
 
     def __post_init__(self):
         if self.table not in TABLES:
@@ -174,6 +182,21 @@ class OWSConfig:
             raise ValueError(
                 f"OWSConfig.termination: expected 'optimal' or 'feasible', got {self.termination!r}"
             )
+        lo, hi = self.swing_apex_height
+        if not 0 <= lo <= hi or min(self.swing_apex_box) <= 0:
+            raise ValueError("OWSConfig.swing_apex_height: need 0 <= low <= high; "
+                             "swing_apex_box: need both half-widths > 0")  # fmt: skip
+
+    def __repr__(self) -> str:
+        # The gait library fingerprints sweeps by this repr: with swing_apex off the swing-apex
+        # fields are left out, so folders solved before they existed (the same NLP) resume.
+        skip = () if self.swing_apex else _SWING_APEX_FIELDS
+        items = ", ".join(f"{f.name}={getattr(self, f.name)!r}"
+                          for f in dataclasses.fields(self) if f.name not in skip)  # fmt: skip
+        return f"{type(self).__name__}({items})"
+
+
+_SWING_APEX_FIELDS = ("swing_apex", "swing_apex_height", "swing_apex_box")
 
 
 class Keyframe(NamedTuple):
@@ -372,6 +395,28 @@ class OWSProblem:
         )
         nlp.constrain(f"keyframe_{name}_vel", comv - ca.vertcat(vel, 0.0))
 
+    def _swing_apex(self, nlp, name, q, swing: str, centre) -> None:
+        """The swing foot at an apex keyframe is mid-swing (``OWSConfig.swing_apex``).
+
+        Thesis def. 3.3.2 / §3.3: a keyframe is the apex state of a step, the CoM over the
+        stance foot; with E_key fixing only the CoM state and the foot placement, the swing
+        foot there was free (0.4-0.7 m high or ahead, module docstring of OWSConfig) and no
+        walking controller reproduces it. The walking controller's swing curve
+        (``bttamp.control`` ``swing_reference``) is at its apex, ``swing_clearance`` = 0.09 m,
+        at phase 0.5, where the horizontal blend is 42/64 of the way from lift-off to target:
+        for symmetric steps of length L, 0.31 L ahead of the stance foot, under the hip. Rows:
+        toe and heel heights (lowest capsule points) in ``swing_apex_height`` and the swing
+        foot centre minus the stance-foot ``centre`` (x, y) within +- ``swing_apex_box``.
+        """
+        c = self.config
+        feet = self.fns.feet(q)  # (3, 4): toe, heel of LEGS[0], then of LEGS[1]
+        i = 2 * LEGS.index(swing)
+        lo, hi = c.swing_apex_height
+        nlp.constrain(f"swing_apex_{name}_height", feet[2, i : i + 2].T - FOOT_RADIUS, lo, hi)
+        mid = 0.5 * (feet[0:2, i] + feet[0:2, i + 1]) - centre
+        box = np.asarray(c.swing_apex_box, float)
+        nlp.constrain(f"swing_apex_{name}_box", mid, -box, box)
+
     def _graph(self, stance: str):
         """The NLP graph for initial stance ``stance`` (cached): builder, bounds and the
         casadi Function (x, p) -> (f, g), expanded to SX with ``config.expand``.
@@ -393,6 +438,8 @@ class OWSProblem:
         nlp.constrain("loop_vel0", fns.loop_vel(q10, v10))
         self._keyframe(nlp, "start", q10, v10, c_s, p[0:2], p[2:4])
         nlp.constrain("apex_swing_start", d1["z"][:, 0], FOOT_RADIUS + c.swing_clearance, np.inf)
+        if c.swing_apex:
+            self._swing_apex(nlp, "start", q10, swing, c_s)
         # reset map Delta at the landing of the swing foot
         qm, vm, q20, v20 = d1["Q"][:, -1], d1["V"][:, -1], d2["Q"][:, 0], d2["V"][:, 0]
         IC = nlp.variable("impulse_c", (N_CONTACT, 1), -2.0, 2.0)  # scaled by m * 1 m/s
@@ -406,6 +453,8 @@ class OWSProblem:
         q2e, v2e = d2["Q"][:, -1], d2["V"][:, -1]
         self._keyframe(nlp, "end", q2e, v2e, c_w, p[4:6], p[6:8])
         nlp.constrain("apex_swing_end", d2["z"][:, -1], FOOT_RADIUS + c.swing_clearance, np.inf)
+        if c.swing_apex:
+            self._swing_apex(nlp, "end", q2e, stance, c_w)
         built = nlp.build(d1["cost"] + d2["cost"], params=p)
         d = built["nlp"]
         F = ca.Function(f"ows_nlp_{stance}", [d["x"], d["p"]], [d["f"], d["g"]],
