@@ -6,6 +6,8 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 [ -d /tmp/site/mujoco ] || scripts/gpu_wheels.sh install
+ur=.assets/menagerie/universal_robots_ur10e
+[ ! -f .assets/ur10e_meshes.tar.xz ] || [ -d $ur/assets ] || tar -xJf .assets/ur10e_meshes.tar.xz -C $ur
 export PYTHONPATH="/tmp/site:$PWD${PYTHONPATH:+:$PYTHONPATH}"
 export MENAGERIE_ROOT="$PWD/.assets/menagerie"
 export JAX_COMPILATION_CACHE_DIR="$PWD/.jaxcache" MUJOCO_GL="${MUJOCO_GL:-egl}"

@@ -37,6 +37,8 @@ case "${1:-}" in
     # UR10e without its visual meshes (the batched arm benchmark strips mesh geoms)
     mkdir -p .assets/menagerie/universal_robots_ur10e
     cp "$src"/universal_robots_ur10e/*.xml .assets/menagerie/universal_robots_ur10e/
+    # ... and its meshes xz-packed (27 MB of OBJ -> 2.4 MB) for the rendering check; gpu_run.sh unpacks
+    tar -cJf .assets/ur10e_meshes.tar.xz -C "$src/universal_robots_ur10e" assets
     du -sh .assets ;;
   *) echo "usage: $0 download|install|assets" >&2; exit 2 ;;
 esac

@@ -55,6 +55,9 @@ def main():
     ap.add_argument("--set", nargs="*", help="WalkingConfig overrides key=value")
     ap.add_argument("--out", default=None, help="JSON file for the summary")
     ap.add_argument("--log", default=None, help="npz file for the per-tick log")
+    ap.add_argument(
+        "--contacts", action="store_true", help="log per-foot contact count, normal force, yaw moment"
+    )
     args = ap.parse_args()
 
     model = build_model()
@@ -107,6 +110,10 @@ def main():
         "foot_yaw",
     )
     log = {k: [] for k in keys}
+    foot_geoms = [int(g) for g in ctl.indices.foot_geom]
+    if args.contacts:
+        log.update(ncon=[], fn=[], myaw=[], pelvis_yaw=[])
+    force6 = np.zeros(6)
     c0, w0 = time.process_time(), time.time()
     for i in range(n):
         t = ds[0].time
@@ -126,6 +133,30 @@ def main():
                     fall_t[b] = d.time
         if i == 0:
             c0, w0 = time.process_time(), time.time()  # after compile
+        if args.contacts:  # per foot: contacts, total normal force (N), yaw moment (N m)
+            ncon, fn, myaw = np.zeros((nb, 2)), np.zeros((nb, 2)), np.zeros((nb, 2))
+            for b, d in enumerate(ds):
+                for j in range(d.ncon):
+                    con = d.contact[j]
+                    side = [k for k, g in enumerate(foot_geoms) if g in (con.geom1, con.geom2)]
+                    if not side:
+                        continue
+                    mujoco.mj_contactForce(model, d, j, force6)
+                    frame = con.frame.reshape(3, 3)
+                    f_w = frame.T @ force6[:3]  # on geom2 (floor is geom1: on the foot)
+                    if con.geom1 in foot_geoms:
+                        f_w = -f_w
+                    r = con.pos - d.geom_xpos[foot_geoms[side[0]]]
+                    ncon[b, side[0]] += 1
+                    fn[b, side[0]] += f_w[2]
+                    myaw[b, side[0]] += r[0] * f_w[1] - r[1] * f_w[0]
+            log["ncon"].append(ncon)
+            log["fn"].append(fn)
+            log["myaw"].append(myaw)
+            log["pelvis_yaw"].append(
+                np.array([np.arctan2(2 * (d.qpos[3] * d.qpos[6] + d.qpos[4] * d.qpos[5]),
+                                     1 - 2 * (d.qpos[5] ** 2 + d.qpos[6] ** 2)) for d in ds])
+            )  # fmt: skip
         for k, v in zip(
             keys,
             (t, np.asarray(com_vel)[:, 0], raw, np.asarray(cs.stance), np.asarray(cs.step_count),
