@@ -11,6 +11,7 @@ import hashlib
 import io
 import itertools
 import json
+import math
 import pathlib
 from collections.abc import Callable, Mapping, Sequence
 
@@ -19,7 +20,7 @@ from tqdm.auto import tqdm
 
 from bttamp.results import atomic_write_bytes
 
-__all__ = ["SweepError", "grid", "run_sweep"]
+__all__ = ["SweepError", "grid", "run_sweep", "wilson_interval"]
 
 ChunkFn = Callable[[dict[str, np.ndarray]], Mapping[str, np.ndarray]]
 
@@ -125,3 +126,29 @@ def run_sweep(
             raise ValueError(f"sweep output {key!r} clashes with an axis name")
         table[key] = np.concatenate([r[key] for r in results])
     return table
+
+
+def wilson_interval(
+    successes: int, trials: int, z: float = 1.959963984540054
+) -> tuple[float, float]:
+    """Wilson score interval of a binomial rate, e.g. the survival rate of a push sweep.
+
+    ``(c - h, c + h)`` with ``c = (p + z^2 / 2n) / (1 + z^2 / n)`` and
+    ``h = z / (1 + z^2 / n) * sqrt(p (1 - p) / n + z^2 / 4n^2)``, ``p = successes / trials``
+    (Wilson 1927); ``z`` defaults to the two-sided 95 % normal quantile. Unlike the normal
+    approximation it stays inside [0, 1] and is not empty at 0 or n successes (at 60 / 60 it
+    is (0.94, 1)). No trials: (0, 1).
+    """
+    if trials < 0 or not 0 <= successes <= max(trials, 0):
+        raise ValueError(
+            f"wilson_interval: need 0 <= successes <= trials, got {successes}/{trials}"
+        )
+    if trials == 0:
+        return 0.0, 1.0
+    n, p = float(trials), successes / trials
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n))
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)  # exact ends, not round-off
+    hi = 1.0 if successes == trials else min(1.0, centre + half)
+    return lo, hi

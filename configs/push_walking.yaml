@@ -1,18 +1,32 @@
-# Walking Cassie (PD on virtual constraints + ALIP footsteps) pushed laterally during its
-# 3rd step: issue 7's first robustness look. Heavy to compile on CPU (minutes); on a GPU use
-#   phases=[0.0,0.1,...,0.9] magnitudes=[0.1,0.2,0.3,0.4,0.5] seeds=16 chunk_size=4096
+# Walking Cassie (PD on virtual constraints + ALIP footsteps, the WalkingConfig defaults) at
+# 0.5 m/s, pushed 0.3 m/s left or right at a uniformly random phase of its 6th step (16 phases x
+# 2 initial-pose seeds per direction: 64 trials), followed >= 3 s after the push: issue 7's
+# "0.3 m/s lateral push at a random phase in 90 % of trials". CPU: ~1 min compile, then one vmap
+# of 64. Other speeds / laws: speed=0.0, speed=1.0, walking.law=passivity (use another run=).
+# Big version on one GPU (issue 7 heat map, phase x magnitude x direction x speed): see
+# scripts in the issue note, e.g.
+#   scripts/gpu_run.sh python3 -m bttamp.cli run configs/push_walking.yaml run=gpu_v05 \
+#     n_phases=64 seeds=4 'magnitudes=[0.1,0.2,0.3,0.4,0.5]' chunk_size=2560
 experiment: push_demo
 run: walking
-controller: pd_alip
-speed: 0.0
+controller: walking
+walking:
+  law: pd
+  footstep: alip
+speed: 0.5
+speed_ramp_s: 1.0
 directions_deg: [90, 270]
-phases: [0.2, 0.6]
+phase_sampling: uniform
+n_phases: 16
+phase_seed: 0
 magnitudes: [0.3]
-trigger_step: 3
-seeds: 1
+trigger_step: 6
+seeds: 2
 kind: velocity
-duration: 3.0
+duration: 6.0
 record_every: 40
-chunk_size: 8
+chunk_size: 64
+recovery_window: 1.0
+recovery_tolerance: 0.1
 sim:
   init_qpos_noise: 0.01  # rad: seeds differ in the initial pose

@@ -87,3 +87,30 @@ def test_resume_after_kill_is_identical_with_no_repeated_work(tmp_path):
         np.testing.assert_array_equal(resumed[key], fresh[key])
     assert len(resumed["y"]) == 40  # no lost rows, no duplicated rows
     assert json.loads((folder / "manifest.json").read_text())["points"] == 40
+
+
+@pytest.mark.parametrize("k,n", [(0, 7), (3, 10), (54, 60), (60, 60), (1, 1)])
+def test_wilson_interval_solves_the_score_equation(k, n):
+    """Wilson's interval is {p : |k/n - p| <= z sqrt(p (1 - p) / n)}: its ends are the roots."""
+    from scipy.stats import binomtest, norm
+
+    from bttamp.sweep import wilson_interval
+
+    lo, hi = wilson_interval(k, n)
+    z, phat = norm.ppf(0.975), k / n
+    score = lambda p: (phat - p) ** 2 - z * z * p * (1 - p) / n
+    for end in (lo, hi):
+        assert abs(score(end)) < 1e-12 or end in (0.0, 1.0)
+        assert 0.0 <= lo <= phat <= hi <= 1.0
+    inside = np.linspace(lo, hi, 101)[1:-1]
+    assert np.all(score(inside) < 0)  # the interval is exactly the score region
+    ref = binomtest(k, n).proportion_ci(method="wilson")  # a second implementation
+    np.testing.assert_allclose([lo, hi], [ref.low, ref.high], atol=1e-12)
+
+
+def test_wilson_interval_rejects_impossible_counts():
+    from bttamp.sweep import wilson_interval
+
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+    with pytest.raises(ValueError, match="successes <= trials"):
+        wilson_interval(5, 4)

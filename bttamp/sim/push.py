@@ -12,6 +12,12 @@ a gait phase φ within step ``trigger_step``, or a time. Two models:
 Either way the measured CoM Δv (after minus before) is kept in :class:`PushState`. As in
 MuJoCo, the kinematics in ``mjx.Data`` after a step are those of the step's start, so the
 impulse's Δv is read one control step after the force ends.
+
+The CoM velocity is computed once per control step, after the inner step, and carried in
+``PushState.com_vel`` as the next step's "before" value: ``mjx.Data``'s velocity kinematics
+(``cvel``) do not change between steps, so this equals recomputing it from the state the next
+step receives (edits of ``qvel`` between steps are seen only after the next physics step, as
+before).
 """
 
 from __future__ import annotations
@@ -68,6 +74,7 @@ class PushState:
     vel_before: jax.Array  # (3,) m/s CoM velocity just before the push
     vel_after: jax.Array  # (3,) m/s CoM velocity right after it ended
     measured: jax.Array  # () bool, vel_after is final
+    com_vel: jax.Array  # (3,) m/s CoM velocity of the state the last step (or reset) returned
 
     @property
     def delta_v(self) -> jax.Array:
@@ -86,9 +93,10 @@ class PushWrapper(Wrapper):
         state = self.env.reset(rng)
         push = Push.make() if push is None else push
         zero3 = jnp.zeros(3)
+        _, vcom = self._cassie.com(state.pipeline_state)
         info = dict(state.info)
         info["push"] = PushState(push, jnp.array(False), jnp.zeros(()), zero3, zero3,
-                                 jnp.array(False))  # fmt: skip
+                                 jnp.array(False), vcom)  # fmt: skip
         return state.replace(info=info)
 
     def _triggered(self, sim: CassieSim, push: Push) -> jax.Array:
@@ -106,7 +114,7 @@ class PushWrapper(Wrapper):
         sim: CassieSim = state.pipeline_state
         push, cassie = ps.push, self._cassie
         start = ~ps.started & self._triggered(sim, push)
-        _, vcom = cassie.com(sim)
+        vcom = ps.com_vel  # = cassie.com(sim)[1], carried from the last step (one CoM per step)
         unit = jnp.stack([jnp.cos(push.direction), jnp.sin(push.direction), 0.0])
         dv = push.magnitude * unit
         data = sim.data
@@ -133,5 +141,7 @@ class PushWrapper(Wrapper):
         vel_after = jnp.where(impulse_done, vcom_new, if_jump)
         measured = ps.measured | jump | impulse_done
         info = dict(state.info)
-        info["push"] = PushState(push, started, start_time, vel_before, vel_after, measured)
+        info["push"] = PushState(
+            push, started, start_time, vel_before, vel_after, measured, vcom_new
+        )
         return state.replace(info=info)
