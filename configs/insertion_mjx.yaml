@@ -8,14 +8,16 @@ trials: 50              # per category (thesis: 50)
 variants: [0, 2, 4, 6, 8]
 position_error: 0.5     # x connector diagonal (thesis: 50 %)
 angle_error_deg: 1.0    # per axis, uniform +-
-search_pitch: 0.0006    # m per turn (the JAX Search is the spiral, eq. 5.12-5.14)
+strategy: edge          # the JAX policy's Search: edge (insertion_jax_edge; BNC: the spiral) or spiral
+search_pitch: 0.0006    # m per turn (spiral, eq. 5.12-5.14)
 search_speed: 0.03      # m/s
 timeout: 120.0          # s simulated per skill (Insert, then Unplug)
 phase_params: {}        # PhaseParams overrides by name
 host: true              # JAX policy on C MuJoCo (CPU: ~2 CPU s per trial here)
-host_phases: true       # the host phases (insertion_trial) on the same trials
-host_strategy: spiral   # their search: spiral (as the JAX policy) or edge (insertion_table)
-mjx: false              # JAX policy on MJX, batched; GPU: mjx=true (CPU: compile ~325 s)
+host_phases: false      # also run the host phases (insertion_trial) on the same trials here
+host_strategy: edge     # their search: edge (insertion_table) or spiral
+phases_table: results/insertion_table/s3_edge40_seed0  # host phases' per-trial results (seed 0)
+mjx: false              # JAX policy on MJX, one batched rollout per category; GPU: mjx=true
 mjx_trials: null        # per category (null: all)
 mjx_chunk: 100          # control periods (5 physics steps each) per scan chunk
 t_max: 60.0             # s simulated, longest trial

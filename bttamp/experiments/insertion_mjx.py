@@ -54,16 +54,18 @@ class Config(ExperimentConfig):
     variants: list[int] = [0, 2, 4, 6, 8]  # connector variant indices (0..9), cycled
     position_error: float = 0.5  # fraction of the connector diagonal (thesis: 50 %)
     angle_error_deg: float = 1.0  # deg, per axis
+    strategy: Literal["spiral", "edge"] = "edge"  # the JAX policy's Search (edge: BNC spiral)
     search_pitch: float = 0.6e-3  # m per spiral turn
     search_speed: float = 0.03  # m/s
     timeout: float = 120.0  # s per skill (simulated): Insert, then Unplug
     phase_params: dict[str, int | float] = {}  # PhaseParams overrides by name
     host: bool = True  # the JAX policy on the C-MuJoCo bench
     host_phases: bool = False  # also the host phases (insertion_trial) on the same trials
-    host_strategy: Literal["spiral", "edge"] = "spiral"  # their search strategy
+    host_strategy: Literal["spiral", "edge"] = "edge"  # their search strategy
+    phases_table: str = ""  # an insertion_table run folder: its trials.csv are the host phases
     host_trials: int | None = None  # per category, the first ones (None: all); the same trials
     host_categories: list[str] = []  # host plants run only these (the sampler draws all); []: all
-    mjx: bool = False  # the JAX policy on the MJX bench, batched per variant
+    mjx: bool = False  # the JAX policy on the MJX bench, one batched rollout per category
     mjx_trials: int | None = None  # per category, the first ones (None: all)
     mjx_categories: list[str] = []  # MJX runs only these (the sampler draws all); []: all
     mjx_chunk: int = 100  # control periods per scan chunk
@@ -140,17 +142,46 @@ def _resumable(cfg, out, plant, trials, fn) -> None:
 def _groups(cfg, trials, plant):
     """Host plants: one trial at a time, per category (``host_categories``) the first
     ``host_trials``; MJX: per category (``mjx_categories``) the first ``mjx_trials``, one group
-    (one batched rollout) per connector variant."""
+    (one batched rollout, all variants) per category."""
     if plant != "mjx":
         n, cats = cfg.host_trials, cfg.host_categories or cfg.categories
         return [[t] for t in trials if (n is None or t["index"] < n) and t["category"] in cats]
     out = []
     for cat in cfg.mjx_categories or cfg.categories:
         sel = [t for t in trials if t["category"] == cat]
-        sel = sel if cfg.mjx_trials is None else sel[: cfg.mjx_trials]
-        for v in sorted({t["g"].name for t in sel}):
-            out.append([t for t in sel if t["g"].name == v])
+        out.append(sel if cfg.mjx_trials is None else sel[: cfg.mjx_trials])
     return out
+
+
+def phases_from_table(cfg, trials, folder) -> None:
+    """Writes ``<folder>``'s insertion_table per-trial results (``trials.csv``: the host phases)
+    as ``phases`` outcomes into ``trials`` (same order: category, then index). Raises if that
+    run's sampler settings differ from ``cfg``'s (seed, variants, errors, trials)."""
+    import csv
+    import pathlib
+
+    import yaml
+
+    folder = pathlib.Path(folder)
+    tc = yaml.safe_load((folder / "config.yaml").read_text())
+    for key in ("seed", "variants", "position_error", "angle_error_deg", "categories",
+                "trials"):  # fmt: skip
+        if tc.get(key) != getattr(cfg, key):
+            raise ValueError(f"phases_table {folder}: {key} = {tc.get(key)!r}, this run "
+                             f"{getattr(cfg, key)!r}: not the same trials")  # fmt: skip
+    rows = list(csv.DictReader((folder / "trials.csv").open()))
+    if len(rows) != len(trials):
+        raise ValueError(f"phases_table {folder}: {len(rows)} trials, this run {len(trials)}")
+    for t, r in zip(trials, rows, strict=True):
+        if r["category"] != t["category"] or r["variant"] != t["g"].name:
+            raise ValueError(f"phases_table {folder}: trial {t['category']} {t['index']} is "
+                             f"{r['category']} {r['variant']} there")  # fmt: skip
+        if abs(float(r["dx_mm"]) - 1e3 * t["err"][0]) > 1e-6:
+            raise ValueError(f"phases_table {folder}: trial {t['category']} {t['index']}: "
+                             "another position error")  # fmt: skip
+        ok = {p: r[f"{p}_ok"] == "True" for p in PHASES6}
+        tm = {p: float(r[f"{p}_s"]) for p in PHASES6}
+        t["phases"] = {"ok": ok, "time": tm, "removed": ok["Unplug"]}
 
 
 def _final(ok: dict) -> str:
@@ -184,7 +215,7 @@ def run(cfg: Config, out: RunDir) -> dict:
     from bttamp.sim.arm_connectors import connector_variants
 
     rng = np.random.default_rng(cfg.seed)
-    search = SearchConfig("spiral", pitch=cfg.search_pitch, speed=cfg.search_speed)
+    search = SearchConfig(cfg.strategy, pitch=cfg.search_pitch, speed=cfg.search_speed)
     k = phase_params(cfg.phase_params or None)
     trials = []
     for cat in cfg.categories:  # insertion_table's sampler, in its order
@@ -206,7 +237,9 @@ def run(cfg: Config, out: RunDir) -> dict:
         _resumable(cfg, out, "host", trials, host)
         metrics["host_cpu_s"] = time.process_time() - c0  # this session's (a resume: the rest)
         metrics["host_wall_s"] = time.perf_counter() - w0
-    if cfg.host_phases:
+    if cfg.phases_table:
+        phases_from_table(cfg, trials, cfg.phases_table)
+    elif cfg.host_phases:
         hs = SearchConfig(cfg.host_strategy, pitch=cfg.search_pitch, speed=cfg.search_speed)
         c0 = time.process_time()
 
@@ -220,15 +253,15 @@ def run(cfg: Config, out: RunDir) -> dict:
         w0, timing = time.perf_counter(), {"compile_s": 0.0, "rollout_s": 0.0}
 
         def mjx(group):
-            batch = MjxBatch(policy, group[0]["g"], [t["err"] for t in group], phase,
+            batch = MjxBatch(policy, [t["g"] for t in group], [t["err"] for t in group], phase,
                              chunk=cfg.mjx_chunk)  # fmt: skip
             c1 = time.perf_counter()
             batch.compile(cfg.t_max)
             timing["compile_s"] += time.perf_counter() - c1
             outs, _, wall = batch.run(cfg.t_max)
             timing["rollout_s"] += wall
-            print(f"mjx {group[0]['category']} {group[0]['g'].name}: {len(group)} trials, "
-                  f"rollout {wall:.1f} s", flush=True)  # fmt: skip
+            print(f"mjx {group[0]['category']}: {len(group)} trials, compile "
+                  f"{timing['compile_s']:.1f} s (so far), rollout {wall:.1f} s", flush=True)  # fmt: skip
             return outs
 
         _resumable(cfg, out, "mjx", trials, mjx)

@@ -84,7 +84,7 @@ PHASE_NAMES = tuple(PHASES)  # Meet Recover Search Embed Deconflict Lock PullTes
 LOCK_CODES = {LockType.NULL: 0, LockType.PUSH: 1, LockType.TWIST: 2, LockType.SCREW: 3,
               LockType.TABBED: 4}  # fmt: skip
 MAX_MISSES = 16
-SCRATCH = 32
+SCRATCH = 64
 _F32 = jnp.float32
 # s: simulated times are float32 here (float64 on the host); every comparison of a duration
 # with a threshold gets this margin, so a duration that is a whole number of ticks decides as in
@@ -123,28 +123,37 @@ class _Layout:
 
 CONN = _Layout(meet_force=1, embed_force=1, embed_depth=1, twist_angle=1, jam_force=1,
                jam_lateral=1, found_travel=1, depth_tol=1, miss_margin=1, pull_travel=1,
-               lock=1, n_path=1, mouth=1, n_sweep=1)  # fmt: skip
+               lock=1, n_path=1, mouth=1, n_sweep=1, search_radius=1, has_bounds=1, plug_lo=2,
+               plug_hi=2, top_lo=2, top_hi=2, lead=1, n_fine=1)  # fmt: skip
 MEM = _Layout(x_meet=6, search_x0=6, has_search=1, search_clock=1, entry_xy=2, has_entry=1,
               misses=2 * MAX_MISSES, n_miss=1, missed=1, resume=1, pressing=1, locked=1, jams=1,
-              state=1, ok_t=len(PHASE_NAMES), search_pending=1, search_valid=1)  # fmt: skip
+              state=1, ok_t=len(PHASE_NAMES), search_pending=1, search_valid=1, depth_meet=1,
+              port_xy=2, edge_on=1, attempts=1)  # fmt: skip
 _NAN = float("nan")
 
 
 def mem_init() -> np.ndarray:
     """The memory of a fresh trial (no meet, no search, no misses; outcome times NaN)."""
     return MEM.init(ok_t=np.full(len(PHASE_NAMES), np.nan), search_pending=np.nan,
-                    search_valid=np.nan)  # fmt: skip
+                    search_valid=np.nan, port_xy=np.full(2, np.nan))  # fmt: skip
 
 
-def conn_vector(p: ConnectorParams, n_path: int, mouth: float, n_sweep: int = 0) -> np.ndarray:
+def conn_vector(p: ConnectorParams, n_path: int, mouth: float, n_sweep: int = 0,
+                n_fine: int = 0) -> np.ndarray:  # fmt: skip
     """(CONN.size,) float32 per-trial connector numbers of ``p`` (``CONN`` layout): n_path,
-    n_sweep the lengths of the search and wall-search spirals, mouth m the mouth height."""
+    n_sweep, n_fine the lengths of the search, wall-search and fine (edge search) spirals,
+    mouth m the mouth height; ``p.bounds`` (``insertion_edge.EdgeBounds``, None: BNC) the
+    plug face and port top extents of the edge search (``has_bounds``)."""
+    b = p.bounds
+    extra = {} if b is None else dict(has_bounds=1.0, plug_lo=b.plug_lo, plug_hi=b.plug_hi,
+                                      top_lo=b.top_lo, top_hi=b.top_hi, lead=b.lead)  # fmt: skip
     return CONN.init(meet_force=p.meet_force, embed_force=p.embed_force,
                      embed_depth=p.embed_depth, twist_angle=p.twist_angle, jam_force=p.jam_force,
                      jam_lateral=p.jam_lateral, found_travel=p.found_travel,
                      depth_tol=p.depth_tol, miss_margin=p.miss_margin,
                      pull_travel=p.pull_travel, lock=LOCK_CODES[p.lock], n_path=n_path,
-                     mouth=mouth, n_sweep=n_sweep)  # fmt: skip
+                     mouth=mouth, n_sweep=n_sweep, search_radius=p.search_radius,
+                     n_fine=n_fine, **extra)  # fmt: skip
 
 
 def spiral_path(cfg: SearchConfig, r_max: float) -> np.ndarray:
@@ -227,8 +236,8 @@ class _Leaves:
     """The JAX phase leaves; each is ``fn(inputs, ctx) -> (status, outputs)``."""
 
     def __init__(self, k: PhaseParams, cfg: SearchConfig, path: np.ndarray, control_dt: float,
-                 sweep: np.ndarray):  # fmt: skip
-        self.k, self.cfg = k, cfg
+                 sweep: np.ndarray, edge: bool = False):  # fmt: skip
+        self.k, self.cfg, self.edge = k, cfg, edge
         self.path = jnp.asarray(path[:, :2], _F32)
         self.sweep = jnp.asarray(sweep[:, :2], _F32)
         self.control_dt = control_dt
@@ -332,21 +341,29 @@ class _Leaves:
         there = act & (jnp.linalg.norm(ob.x[:2] - sc[17:19]) < 2e-4)
         sc = jnp.where(there, stage(sc, 0.0), sc)
         mem = MEM.set(mem, "x_meet", ob.x, done)
+        mem = MEM.set(mem, "depth_meet", ob.depth, done)
         mem = _log(mem, "Meet", ob.t, done)
         cmd = jnp.where(fail | done, hold, cmd)
         return self._out(_status(fail, done), mem, sc, cmd)
 
     # Recover --------------------------------------------------------------
     def recover(self, i, ctx):
-        """``insertion_phases.Recover``: first attempt SUCCESS; else lift, re-centre."""
+        """``insertion_phases.Recover``: first attempt (``attempts`` == 1) SUCCESS at once;
+        else lift, re-centre on the resumed pattern point, or, after the edge search (``edge_on``,
+        or no pattern yet), over the port's last estimate (the meet point where not located),
+        the estimate cleared; lift and move with the meet's orientation."""
         k = self.k
         ob, c, mem, sc = self._unpack(i, ctx)
-        # start (first tick): scratch = x0 (6), first, stage, target (2), has_target, x_up (6)
-        first_attempt = MEM.get(mem, "has_search") == 0
+        # start (first tick): scratch = x0 (6), first, stage, target (2), has_target, x_up (6),
+        # edge at 17
+        attempts = MEM.get(mem, "attempts") + jnp.where(ctx.first, 1.0, 0.0)
+        mem = MEM.set(mem, "attempts", attempts)
+        first_attempt = attempts == 1
+        edge = (MEM.get(mem, "edge_on") > 0) | (MEM.get(mem, "has_search") == 0)
         clock = MEM.get(mem, "search_clock")
         s0 = MEM.get(mem, "search_x0")
         shift = ((MEM.get(mem, "missed") > 0) & (MEM.get(mem, "n_miss") > 0)
-                 & jnp.isfinite(clock) & ~first_attempt)  # fmt: skip
+                 & jnp.isfinite(clock) & ~first_attempt & ~edge)  # fmt: skip
         nm = jnp.clip(MEM.get(mem, "n_miss") - 1, 0, MAX_MISSES - 1).astype(jnp.int32)
         q = MEM.get(mem, "misses").reshape(MAX_MISSES, 2)[nm]
         o = s0[:2]
@@ -362,13 +379,23 @@ class _Leaves:
         clock = jnp.where(fin, i1 * self.cfg.dt, clock)
         has_t = fin & (i1 < n)
         target = s_new[:2] + self.path[jnp.clip(i1, 0, self.path.shape[0] - 1)]
+        # the edge search's restart point: its estimate where located, else the meet point
+        pxy = MEM.get(mem, "port_xy")
+        e_tgt = jnp.where(jnp.isfinite(pxy), pxy, MEM.get(mem, "x_meet")[:2])
+        target = jnp.where(edge, e_tgt, target)
+        has_t = has_t | edge
         start = ctx.first & ~first_attempt
-        mem = MEM.set(mem, "search_x0", s_new, start)
-        mem = MEM.set(mem, "search_clock", clock, start)
+        mem = MEM.set(mem, "search_x0", s_new, start & ~edge)
+        mem = MEM.set(mem, "search_clock", clock, start & ~edge)
+        mem = MEM.set(mem, "port_xy", jnp.full(2, jnp.nan), start & edge)
+        mem = MEM.set(mem, "edge_on", 0.0, start & edge)
+        mem = MEM.set(mem, "resume", 0.0, start & edge)
         sc0 = sc.at[:6].set(ob.x).at[6].set(first_attempt.astype(_F32)).at[7].set(0.0)
-        sc0 = sc0.at[8:10].set(target).at[10].set(has_t.astype(_F32))
+        sc0 = sc0.at[8:10].set(target).at[10].set(has_t.astype(_F32)).at[17].set(edge)
         sc = jnp.where(ctx.first, sc0, sc)
         x0, first, stage, tgt, has_tgt = sc[:6], sc[6] > 0, sc[7], sc[8:10], sc[10] > 0
+        was_edge = sc[17] > 0
+        rot0 = MEM.get(mem, "x_meet")[3:]  # the meet's orientation
         # step
         timeout = ctx.elapsed > (CONN.get(c, "embed_depth") + 0.02) / k.recover_speed + 3.0 + EPS_T
         up = ob.depth <= -k.recover_lift
@@ -377,17 +404,17 @@ class _Leaves:
         sc = sc.at[7].set(jnp.where(to_move, 1.0, stage))
         sc = sc.at[11:17].set(jnp.where(to_move, ob.x, sc[11:17]))
         x_up = sc[11:17]
-        x_d = x_up.at[:2].set(tgt)
+        x_d = x_up.at[:2].set(tgt).at[3:].set(rot0)
         there = jnp.linalg.norm(ob.x[:2] - tgt) < 2e-4
         moving = ~lifting | to_move
         fail = ~first & (~has_tgt | timeout)
         done = first | (~fail & moving & there)
         recentred = done & ~first
-        mem = MEM.set(mem, "resume", 1.0, recentred)
+        mem = MEM.set(mem, "resume", jnp.where(was_edge, 0.0, 1.0), recentred)
         mem = MEM.set(mem, "missed", 0.0, recentred)
         mem = _log(mem, "Recover", ob.t, done)
-        # lift (insertion_phases.lift): rise from x0 z at recover_speed, rotation held at x0
-        xl = ob.x.at[2].set(x0[2] + k.recover_speed * ctx.elapsed).at[3:].set(x0[3:])
+        # lift (insertion_phases.lift): rise from x0 z at recover_speed, rotation the meet's
+        xl = ob.x.at[2].set(x0[2] + k.recover_speed * ctx.elapsed).at[3:].set(rot0)
         kw, kp = k.kp_weak, k.kp_pos
         lift_cmd = _cmd(xl, _v6(0, 0, k.recover_speed, 0, 0, 0), _Z6,
                         _v6(kw, kw, kp, kp, kp, kp), _v6(k.kf_lin, k.kf_lin, 0, 0, 0, 0))  # fmt: skip
@@ -397,23 +424,16 @@ class _Leaves:
         return self._out(_status(fail, done), mem, sc, cmd)
 
     # Search ---------------------------------------------------------------
-    def search(self, i, ctx):
-        """``insertion_phases.Search`` with the spiral (eq. 5.12-5.14) and the dip circle."""
+    def _spiral(self, ob, c, mem, ss, n, elapsed):
+        """One ``insertion_phases.Search.step`` of the spiral (eq. 5.12-5.14) with the dip
+        circle (eq. 5.15) on the first ``n`` pattern points; ``ss`` (12,) its state: x0 (6),
+        clock, t_last, dip flag, t_dip, x_dip (2); ``elapsed`` s since its start. Returns
+        (fail, done, exhausted, mem, ss, cmd); ``exhausted``: the failure is the pattern's end
+        or the timeout (the host's "search pattern exhausted"), not a miss."""
         k, cfg = self.k, self.cfg
-        ob, c, mem, sc = self._unpack(i, ctx)
         p = _params(c)
-        # start: scratch = x0 (6), clock, t_last, dip_on, t_dip, x_dip (2)
-        resume = (MEM.get(mem, "resume") > 0) & (MEM.get(mem, "has_search") > 0)
-        x0s = jnp.where(resume, MEM.get(mem, "search_x0"), ob.x)
-        clk = jnp.where(resume, MEM.get(mem, "search_clock"), 0.0)
-        sc0 = sc.at[:6].set(x0s).at[6].set(clk).at[7].set(ob.t).at[8].set(0.0)
-        sc = jnp.where(ctx.first, sc0, sc)
-        mem = MEM.set(mem, "resume", 0.0, ctx.first)
-        mem = MEM.set(mem, "search_x0", sc[:6], ctx.first)
-        mem = MEM.set(mem, "has_search", 1.0, ctx.first)
-        x0, clock, t_last, dip_on, t_dip, x_dip = sc[:6], sc[6], sc[7], sc[8] > 0, sc[9], sc[10:12]
+        x0, clock, t_last, dip_on, t_dip, x_dip = ss[:6], ss[6], ss[7], ss[8] > 0, ss[9], ss[10:12]
         clock_prev = clock
-        # step
         s = classify(p, ob.lam, ob.depth, xp=jnp)
         mem = MEM.set(mem, "state", s)
         missed = s == MISSED
@@ -425,26 +445,20 @@ class _Leaves:
         dip_on = dip
         dip = dip & (ob.t - t_dip < k.dip_time - EPS_T)
         clock = jnp.where(dip, clock, clock + (ob.t - t_last))
-        n = CONN.get(c, "n_path").astype(jnp.int32)
         i0 = jnp.floor(clock / cfg.dt + 1e-3).astype(jnp.int32)
         i1 = self._advance(i0, n, x0, mem)
         clock = jnp.where(i1 > i0, i1 * cfg.dt, clock)
-        exhausted = (i1 >= n) | (ctx.elapsed > k.search_timeout + EPS_T)
+        exhausted = (i1 >= n) | (elapsed > k.search_timeout + EPS_T)
         fail = missed | (~entered & exhausted)
         done = ~missed & entered
-        sc = sc.at[6].set(clock).at[7].set(ob.t).at[8].set(dip_on.astype(_F32))
-        sc = sc.at[9].set(t_dip).at[10:12].set(x_dip)
+        ss = ss.at[6].set(clock).at[7].set(ob.t).at[8].set(dip_on.astype(_F32))
+        ss = ss.at[9].set(t_dip).at[10:12].set(x_dip)
         mem = self._add_miss(mem, ob.x[:2], missed)
         mem = MEM.set(mem, "missed", 1.0, missed)
         mem = MEM.set(mem, "entry_xy", ob.x[:2], done)
         mem = MEM.set(mem, "has_entry", 1.0, done)
         mem = MEM.set(mem, "search_clock", jnp.where(done, clock_prev, clock), ~missed)
         mem = MEM.set(mem, "search_clock", jnp.inf, ~missed & ~entered & exhausted)
-        # outcome log: a Search success counts unless a miss follows before the next Search
-        pend = MEM.get(mem, "search_pending")
-        mem = MEM.set(mem, "search_valid", pend, ctx.first & jnp.isfinite(pend))
-        mem = MEM.set(mem, "search_pending", _NAN, ctx.first)
-        mem = MEM.set(mem, "search_pending", ob.t, done)
         # command
         kr = k.kp_pos if k.search_compliant_rot == 0 else k.kp_weak
         kp = k.kp_pos
@@ -461,7 +475,46 @@ class _Leaves:
                    jnp.where(yaw_soft, k.kf_rot, 0.0))  # fmt: skip
         run = _cmd(x_d, _Z6, _v6(0, 0, -p.meet_force, 0, 0, 0), kp_x, kp_f)
         cmd = jnp.where(fail | done, _hold(ob.x, MEM.get(mem, "pressing"), k), run)
-        return self._out(_status(fail, done), mem, sc, cmd)
+        return fail, done, ~missed & exhausted, mem, ss, cmd
+
+    def search(self, i, ctx):
+        """``insertion_phases.Search`` with the spiral (eq. 5.12-5.14) and the dip circle; with
+        the policy's ``edge`` strategy and a rectangular port (``has_bounds``) the edge search
+        of ``insertion_edge`` instead (``insertion_jax_edge``), as the host leaf picks it."""
+        ob, c, mem, sc = self._unpack(i, ctx)
+        # spiral start: scratch = x0 (6), clock, t_last, dip_on, t_dip, x_dip (2)
+        resume = (MEM.get(mem, "resume") > 0) & (MEM.get(mem, "has_search") > 0)
+        x0s = jnp.where(resume, MEM.get(mem, "search_x0"), ob.x)
+        clk = jnp.where(resume, MEM.get(mem, "search_clock"), 0.0)
+        sc0 = sc.at[:6].set(x0s).at[6].set(clk).at[7].set(ob.t).at[8].set(0.0)
+        ss = jnp.where(ctx.first, sc0, sc)[:12]
+        m1 = MEM.set(mem, "resume", 0.0, ctx.first)
+        m1 = MEM.set(m1, "search_x0", ss[:6], ctx.first)
+        m1 = MEM.set(m1, "has_search", 1.0, ctx.first)
+        n = CONN.get(c, "n_path").astype(jnp.int32)
+        fail, done, _, m1, ss, cmd = self._spiral(ob, c, m1, ss, n, ctx.elapsed)
+        status, sc1 = _status(fail, done), sc.at[:12].set(ss)
+        if self.edge:
+            from bttamp.manipulation.skills import insertion_jax_edge as je
+
+            E = sc[: je.ES.size]
+            E, m2 = jax.lax.cond(ctx.first, lambda: je.edge_start(self, ob, c, mem, E),
+                                 lambda: (E, mem))  # fmt: skip
+            E, m2, cmd2, st2 = je.edge_step(self, ob, c, m2, E)
+            use = CONN.get(c, "has_bounds") > 0
+            mem = jnp.where(use, m2, m1)
+            cmd = jnp.where(use, cmd2, cmd)
+            status = jnp.where(use, st2, status).astype(jnp.int32)
+            sc = jnp.where(use, sc.at[: je.ES.size].set(E), sc1)
+            fail, done = status == FAILURE, status == SUCCESS
+        else:
+            mem, sc = m1, sc1
+        # outcome log: a Search success counts unless a miss follows before the next Search
+        pend = MEM.get(mem, "search_pending")
+        mem = MEM.set(mem, "search_valid", pend, ctx.first & jnp.isfinite(pend))
+        mem = MEM.set(mem, "search_pending", _NAN, ctx.first)
+        mem = MEM.set(mem, "search_pending", ob.t, done)
+        return self._out(status, mem, sc, cmd)
 
     # Embed ----------------------------------------------------------------
     def embed(self, i, ctx):
@@ -469,9 +522,10 @@ class _Leaves:
         k = self.k
         ob, c, mem, sc = self._unpack(i, ctx)
         p = _params(c)
-        # scratch: x0 (6), jam_on, t_jam, best, t_best, probe_on, t_probe, j, xb (6) at 13..18
+        # scratch: x0 (6), jam_on, t_jam, best, t_best, probe_on, t_probe, j, xb (6) at 13..18,
+        # wiggle on, t_wig, yaw0 at 19..21
         sc0 = sc.at[:6].set(ob.x).at[6].set(0.0).at[8].set(ob.depth).at[9].set(ob.t)
-        sc = jnp.where(ctx.first, sc0.at[10].set(0.0), sc)
+        sc = jnp.where(ctx.first, sc0.at[10].set(0.0).at[19].set(0.0).at[21].set(ob.x[5]), sc)
         x0 = sc[:6]
         already = MEM.get(mem, "missed") > 0
         s = classify(p, ob.lam, ob.depth, xp=jnp)
@@ -509,8 +563,36 @@ class _Leaves:
         tout = going & ~stall & (ctx.elapsed > k.embed_timeout + EPS_T)
         f = jnp.minimum(p.meet_force + k.embed_rate * p.embed_force * ctx.elapsed,
                         1.2 * p.jam_force)  # fmt: skip
-        ramp_cmd = _cmd(x0, _Z6, _v6(0, 0, -f, 0, 0, 0), _v6(kw, kw, 0, kw, kw, kw),
-                        _v6(kf, kf, kf, kr, kr, kr))  # fmt: skip
+        # the yaw wiggle after wiggle_after s without progress (a plug wider than 2 c / yaw fits
+        # only near the port's yaw), keeping the yaw where progress resumed; roll and pitch
+        # compliance saturating at embed_tilt from the start (insertion_phases.Embed)
+        ramp_run = going & ~stall & ~tout
+        kp_x, kp_f, v_ff, x_d = _v6(kw, kw, 0, kw, kw, kw), _v6(kf, kf, kf, kr, kr, kr), _Z6, x0
+        if k.embed_wiggle > 0:
+            wig = ramp_run & (ob.t - sc[9] > k.wiggle_after + EPS_T)
+            start_wig = wig & (sc[19] == 0)
+            sc = sc.at[20].set(jnp.where(start_wig, ob.t, sc[20]))
+            ph = 2 * math.pi * k.wiggle_freq * (ob.t - sc[20])
+            amp = k.embed_wiggle
+            x_w = x0.at[5].set(sc[21] + amp * jnp.sin(ph))
+            v_w = _Z6.copy()
+            v_w = jnp.asarray(v_w).at[5].set(amp * 2 * math.pi * k.wiggle_freq * jnp.cos(ph))
+            resume_yaw = ramp_run & ~wig & (sc[19] > 0)
+            sc = sc.at[21].set(jnp.where(resume_yaw, ob.x[5], sc[21]))
+            sc = sc.at[5].set(jnp.where(resume_yaw, ob.x[5], sc[5]))
+            x0 = sc[:6]
+            sc = sc.at[19].set(jnp.where(ramp_run, wig.astype(_F32), sc[19]))
+            x_d = jnp.where(wig, x_w, x0)
+            v_ff = jnp.where(wig, v_w, v_ff)
+            kp_x = jnp.where(wig, kp_x.at[5].set(k.kp_pos), kp_x)
+            kp_f = jnp.where(wig, kp_f.at[5].set(0.0), kp_f)
+        dev = ob.x[3:5] - x0[3:5]
+        over = jnp.abs(dev) > k.embed_tilt
+        x_d = x_d.at[3:5].set(jnp.where(over, x0[3:5] + jnp.clip(dev, -k.embed_tilt, k.embed_tilt),
+                                        x_d[3:5]))  # fmt: skip
+        kp_x = kp_x.at[3:5].set(jnp.where(over, k.kp_pos, kp_x[3:5]))
+        kp_f = kp_f.at[3:5].set(jnp.where(over, 0.0, kp_f[3:5]))
+        ramp_cmd = _cmd(x_d, v_ff, _v6(0, 0, -f, 0, 0, 0), kp_x, kp_f)
         # _miss: first miss of this attempt records the entry point
         miss = probe_miss | missed_now
         rec = miss & ~already & (MEM.get(mem, "has_entry") > 0)
@@ -667,7 +749,8 @@ def jax_registry() -> bt.Registry:
              bt.InOut("mem", bt.Array(MEM.size), "{mem}"),
              bt.InOut("scratch", bt.Array(SCRATCH), "{scratch}"),
              bt.Output("cmd", bt.Array(31), "{cmd}"))  # fmt: skip
-    strategy = bt.Input("strategy", bt.Str, "spiral", "host strategy; the JAX Search is the spiral")
+    strategy = bt.Input("strategy", bt.Str, "spiral", "host strategy ('edge': the edge search on "
+                        "rectangular ports; else the spiral)")  # fmt: skip
     for name in PHASE_NAMES:
         reg.action(name, *ports, *((strategy,) if name == "Search" else ()))
     return reg
@@ -719,26 +802,33 @@ class InsertionPolicy:
 
     Args:
       phase: ``PhaseParams`` (the same for every trial of a batch).
-      search: ``SearchConfig`` (pitch, speed, dt of the spiral; any strategy runs the spiral).
+      search: ``SearchConfig`` (pitch, speed, dt of the spiral); strategy ``"edge"``: the edge
+        search (``insertion_jax_edge``) on rectangular ports, the spiral on BNC (as the host
+        leaf); any other strategy runs the spiral.
       r_max: m, largest search radius of the trials (length of the constant spiral).
       timeout: s per skill (Insert, then Unplug), as ``run_tree``'s.
       dt: s physics step; control_steps: physics steps per tick (host ``run_tree``: 5).
-      tau_filter: s F/T filter; v_max: (m/s, rad/s) twist limits (``InsertionPlant``).
+      tau_filter: s F/T filter; v_max: (m/s, rad/s) twist limits (``InsertionPlant``; None:
+        ``(phase.speed_limit, 2.0)`` as ``insertion_trial.run_trial``).
     """
 
     def __init__(self, phase: PhaseParams | None = None, search: SearchConfig | None = None,
                  r_max: float = 0.03, timeout: float = 120.0, dt: float = 0.002,
                  control_steps: int = 5, tau_filter: float = 0.005,
-                 v_max=(0.05, 2.0)):  # fmt: skip
+                 v_max=None):  # fmt: skip
         self.k = PhaseParams() if phase is None else phase
         self.search = SearchConfig() if search is None else search
+        self.edge = self.search.strategy == "edge"
+        v_max = (self.k.speed_limit, 2.0) if v_max is None else v_max
         self.path = spiral_path(self.search, r_max)
         self.dt, self.control_steps, self.timeout = dt, control_steps, timeout
         self.alpha = dt / (tau_filter + dt)
         self.v_max = np.r_[np.full(3, v_max[0]), np.full(3, v_max[1])].astype(np.float32)
         self.sweep = wall_sweep(self.k, r_max)
-        self.leaves = _Leaves(self.k, self.search, self.path, dt * control_steps, self.sweep)
-        insert = insert_tree("spiral", self.k.embed_attempts, self.k.search_attempts)
+        self.leaves = _Leaves(self.k, self.search, self.path, dt * control_steps, self.sweep,
+                              self.edge)  # fmt: skip
+        insert = insert_tree("edge" if self.edge else "spiral", self.k.embed_attempts,
+                             self.k.search_attempts)  # fmt: skip
         trial = bt.Sequence(bt.Timeout(insert, timeout), bt.Timeout(unplug_tree(), timeout),
                             name="Trial")  # fmt: skip
         self.tree = bt.build(trial, jax_registry())
@@ -762,7 +852,10 @@ class InsertionPolicy:
     def conn(self, p: ConnectorParams, mouth: float) -> np.ndarray:
         """The per-trial numbers of connector ``p`` with mouth height ``mouth`` m."""
         r = p.search_radius
-        return conn_vector(p, self.spiral_length(r), mouth, self.sweep_length(r))
+        n_fine = self.spiral_length(self.k.edge_fine) if self.edge else 0
+        bounds = p.bounds if self.edge else None
+        return conn_vector(p._replace(bounds=bounds), self.spiral_length(r), mouth,
+                           self.sweep_length(r), n_fine)  # fmt: skip
 
     def init(self, conn, obs: PlantObs, q0) -> PolicyState:
         """State of a fresh trial: ``conn`` (CONN.size,) per-trial numbers, ``obs`` the bench

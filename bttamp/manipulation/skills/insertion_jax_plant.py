@@ -4,13 +4,16 @@ One ``InsertionPolicy`` (``insertion_jax``) drives
 
 - ``run_host``: one trial on the C-MuJoCo ``InsertionBench``, ``mujoco.mj_step`` between jitted
   policy calls (one call per physics step, the tree ticking every ``control_steps``);
-- ``MjxBatch``: the trials of one connector variant as one MJX rollout, ``vmap`` over trials
-  (the true port pose, i.e. the panel body's pose, is the only model field that differs) inside
+- ``MjxBatch``: the trials of one connector category as one MJX rollout, ``vmap`` over trials
+  (the model fields that differ: the true port pose, i.e. the panel body's, and the variant's
+  sizes and masses) inside
   a ``lax.scan`` over control periods (one tick, then ``control_steps`` physics steps), chunks
   of scans under a ``lax.while_loop`` that stops when every trial's trees have ended.
 
-Variants of a category have different geom counts (a DB-50 has more pins than a DE-9), so one
-MJX model cannot hold them; a category's trials run as one batch per variant.
+Variants of a category differ only in their visual pins (a DB-50 has more than a DE-9) beside
+the sizes; built without them (``make_bench(..., visual=False)``, the inertias kept) they share
+one MJX model structure, so all trials of a category are one batched rollout (``batch_models``
+stacks the per-trial fields).
 
 ``trial_params`` builds the per-trial numbers from the same schema entry as the host phases
 (``connector_entry`` -> ``params_from_entry``, ``pull_travel``).
@@ -30,15 +33,16 @@ from bttamp.manipulation.skills.insertion_contact import (
     params_from_entry,
     pull_travel,
 )
+from bttamp.manipulation.skills.insertion_edge import edge_bounds
 from bttamp.manipulation.skills.insertion_jax import PHASE_NAMES, InsertionPolicy, PlantObs
 from bttamp.manipulation.skills.insertion_world import JOINTS, make_bench, mouth_height
 
-__all__ = ["MjxBatch", "c_obs", "run_host", "trial_params"]
+__all__ = ["MjxBatch", "batch_models", "c_obs", "run_host", "trial_params"]
 
 
 def trial_params(policy: InsertionPolicy, g, phase=None):
     """(ConnectorParams, conn vector) of connector variant ``g`` for ``policy``."""
-    p = params_from_entry(connector_entry(g), phase, travel=pull_travel(g))
+    p = params_from_entry(connector_entry(g), phase, travel=pull_travel(g), bounds=edge_bounds(g))
     return p, policy.conn(p, mouth_height(g))
 
 
@@ -87,36 +91,104 @@ def run_host(policy: InsertionPolicy, g, port_pose, phase=None, t_max: float | N
     return policy.outcome(st), st, time.perf_counter() - t0
 
 
+# numpy (static) fields of ``mjx.Model`` that may differ between the variants of a category:
+# the names (the variants' sizes differ, not their names) and the height-field bounding radii
+# (read only for height fields, of which the bench has none)
+_STATIC_OK = ("names", "name_", "geom_rbound_hfield")
+
+
+def _static_diffs(a, b, path=""):
+    """Paths of the numpy (static) fields where two ``mjx.Model`` differ."""
+    import dataclasses
+
+    out = []
+    if dataclasses.is_dataclass(a):
+        for f in dataclasses.fields(a):
+            out += _static_diffs(getattr(a, f.name), getattr(b, f.name), f"{path}.{f.name}")
+    elif isinstance(a, np.ndarray):
+        if a.shape != b.shape or not np.array_equal(a, b):
+            out.append(path)
+    elif isinstance(a, (bytes, str)) and a != b:
+        out.append(path)
+    return out
+
+
+def batch_models(models):
+    """One batched ``mjx.Model`` of per-trial models of one structure, and its vmap axes.
+
+    Args:
+      models: list of ``mjx.Model`` (``mjx.put_model`` of the trials' C models: the same
+        bodies, joints, colliding geoms and sites, e.g. the variants of one category built with
+        ``make_bench(..., visual=False)``, each with its own port pose).
+
+    Returns:
+      (model, axes): the array fields that differ between trials stacked along a leading
+      axis (axis 0 in ``axes``), the others shared (None).
+
+    Raises:
+      ValueError: a static (numpy) field differs beyond the names and height-field radii: the
+        models do not share one structure (names the field).
+    """
+    m0 = models[0]
+    for m in models[1:]:
+        bad = [d for d in _static_diffs(m0, m) if not any(k in d for k in _STATIC_OK)]
+        if bad:
+            raise ValueError(f"batch_models: the trials' models differ in static field(s) {bad}: "
+                             "they do not share one MJX structure")  # fmt: skip
+    leaves0, tdef = jax.tree_util.tree_flatten(m0)
+    all_leaves = [jax.tree_util.tree_flatten(m)[0] for m in models]
+    out, axes = [], []
+    for j, v in enumerate(leaves0):
+        vs = [np.asarray(lv[j]) for lv in all_leaves]
+        if any(w.shape != vs[0].shape for w in vs):
+            raise ValueError(f"batch_models: leaf {j} has different shapes across trials")
+        same = all(np.array_equal(w, vs[0]) for w in vs[1:])
+        out.append(v if same else jnp.asarray(np.stack(vs)))
+        axes.append(None if same else 0)
+    return jax.tree_util.tree_unflatten(tdef, out), jax.tree_util.tree_unflatten(tdef, axes)
+
+
 class MjxBatch:
-    """The trials of one connector variant ``g`` as one batched MJX rollout.
+    """Trials of one connector category as one batched MJX rollout.
+
+    Every trial's bench is built with ``make_bench(g, pose, visual=False)``: without the visual
+    pins (their number differs between the variants of a category) and with the inertias they
+    gave (the C physics is unchanged, bit for bit: tests/manipulation/test_insertion_jax.py), so
+    all variants of a category share one MJX model structure; ``batch_models`` stacks the
+    fields that differ (port pose, the variant's sizes, masses) along the trial axis: one
+    compile per category.
 
     Args:
       policy: ``InsertionPolicy``.
-      g: connector variant; port_poses: (B, 6) true port poses (hole frame, m / rad).
+      g: connector variant, or a list of one variant per trial (of one category).
+      port_poses: (B, 6) true port poses (hole frame, m / rad).
       phase: ``PhaseParams`` overrides (as the host); chunk: control periods per scan.
     """
 
     def __init__(self, policy: InsertionPolicy, g, port_poses, phase=None, chunk: int = 100):
         from mujoco import mjx
 
-        self.policy, self.g, self.chunk = policy, g, chunk
         port_poses = np.asarray(port_poses, float)
-        benches = [make_bench(g, pp) for pp in port_poses]
+        gs = list(g) if isinstance(g, (list, tuple)) else [g] * len(port_poses)
+        if len(gs) != len(port_poses):
+            raise ValueError(f"MjxBatch: {len(gs)} variants for {len(port_poses)} port poses")
+        self.policy, self.g, self.chunk = policy, gs, chunk
+        benches = [make_bench(gi, pp, visual=False) for gi, pp in zip(gs, port_poses, strict=True)]
         b0 = benches[0]
         self.model = b0.model
-        self.mx = mjx.put_model(self.model)
-        panel = self.model.body("panel").id
-        self.body_pos = jnp.asarray(np.stack([b.model.body_pos for b in benches]))
-        self.body_quat = jnp.asarray(np.stack([b.model.body_quat for b in benches]))
-        assert all(np.allclose(b.model.body_pos[panel + 1 :], b0.model.body_pos[panel + 1 :])
-                   for b in benches)  # fmt: skip
+        self.mxb, self.axes = batch_models([mjx.put_model(b.model) for b in benches])
         ds = [mjx.put_data(b.model, b.data) for b in benches]
         self.d0 = jax.tree.map(lambda *a: jnp.stack(a), *ds)
-        _, conn = trial_params(policy, g, phase)
         jids = _ids(b0)
         self.jids, self.tip, self.ft_adr, self.act = jids, b0.tip, b0.ft_adr, b0.act
         self.tab, self.plug, self.press = b0.tab, b0.plug, b0.press
-        sts = [policy.init(conn, c_obs(b, jids), b.q_ref) for b in benches]
+        for b in benches[1:]:
+            same = (np.array_equal(_ids(b), jids) and b.tip == b0.tip and b.tab == b0.tab
+                    and np.array_equal(b.ft_adr, b0.ft_adr) and b.press == b0.press)  # fmt: skip
+            if not same:
+                raise ValueError(f"MjxBatch: {b.g.name} indexes its bench unlike {b0.g.name}")
+        sts = [policy.init(trial_params(policy, b.g, phase)[1], c_obs(b, jids), b.q_ref)
+               for b in benches]  # fmt: skip
         self.st0 = jax.tree.map(lambda *a: jnp.stack(a), *sts)
         self.batch = len(benches)
         self._run = jax.jit(self._rollout, static_argnums=(2,))
@@ -155,11 +227,8 @@ class MjxBatch:
         return jax.lax.scan(body, (d, st), steps)[0]
 
     def _rollout(self, d, st, t_max: float):
-        mx = self.mx
-        axes = jax.tree.map(lambda _: None, mx)
-        axes = axes.replace(body_pos=0, body_quat=0)
-        mxb = mx.replace(body_pos=self.body_pos, body_quat=self.body_quat)
-        period = jax.vmap(self._period, in_axes=(axes, 0, 0, None))
+        mxb = self.mxb
+        period = jax.vmap(self._period, in_axes=(self.axes, 0, 0, None))
 
         def chunk(carry):
             d, st = carry

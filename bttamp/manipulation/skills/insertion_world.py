@@ -121,22 +121,31 @@ def marker_pose(g: ac.ConnectorGeometry) -> np.ndarray:
     return np.array([0.0, -(hy + MARKER_GAP + half), -ac.PORT_FOOT + 1e-5])
 
 
-def make_bench(g: ac.ConnectorGeometry, port_pose=(0.0,) * 6, cfg: BenchConfig | None = None):
+def make_bench(g: ac.ConnectorGeometry, port_pose=(0.0,) * 6, cfg: BenchConfig | None = None,
+               visual: bool = True):  # fmt: skip
     """Builds and compiles the bench for connector ``g``.
 
     Args:
       g: the connector variant.
       port_pose: (6,) true port frame in the estimated hole frame (position m, rotvec rad).
       cfg: ``BenchConfig``.
+      visual: keep the visual geoms (contype = conaffinity = 0: the pins, whose number differs
+        between the variants of a category, and the hand's marker sphere). False: they are
+        removed and every body keeps the inertia it had with them (explicit inertials from the
+        full model), so the physics is unchanged and all variants of a category share one
+        model structure (the same colliding geoms, bodies, joints, sites: one MJX compile per
+        category; ``insertion_jax_plant.MjxBatch``).
 
     Returns:
       ``InsertionBench`` with the plug 5 mm above the port, at rest.
     """
     cfg = BenchConfig() if cfg is None else cfg
+    if not visual and cfg.marker:
+        raise ValueError("make_bench: visual=False drops the geoms the marker camera renders")
     friction = cfg.friction
     port_pose = np.asarray(port_pose, float)
     spec = mujoco.MjSpec()
-    spec.modelname = f"insertion_{g.name}"
+    spec.modelname = f"insertion_{g.name if visual else g.category}"  # one name per category
     spec.option.timestep = cfg.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -183,12 +192,31 @@ def make_bench(g: ac.ConnectorGeometry, port_pose=(0.0,) * 6, cfg: BenchConfig |
     for geom in spec.geoms:  # plastic/metal parts: sliding friction 0.3 (MuJoCo's default 1)
         geom.friction = [friction, 0.005, 0.0001]
     model = spec.compile()
+    if not visual:
+        _strip_visual(spec, model)
+        model = spec.compile()
     data = mujoco.MjData(model)
     data.qpos[model.jnt_qposadr[model.joint("hz").id]] = _start_height(g)
     if g.lock == "tab":
         data.qpos[model.jnt_qposadr[model.joint("plug_latch").id]] = ac.LATCH_REST
     mujoco.mj_forward(model, data)
     return InsertionBench(g, model, data, port_pose)
+
+
+def _strip_visual(spec, model) -> None:
+    """Deletes the non-colliding geoms of ``spec`` and gives every body the explicit inertial
+    (mass, centre, principal axes and moments) it has in the compiled full ``model``."""
+    for b in spec.bodies:
+        if b.name == "world":
+            continue
+        i = model.body(b.name).id
+        b.explicitinertial = True
+        b.mass = float(model.body_mass[i])
+        b.ipos = list(model.body_ipos[i])
+        b.iquat = list(model.body_iquat[i])
+        b.inertia = list(model.body_inertia[i])
+    for geom in [gm for gm in spec.geoms if gm.contype == 0 and gm.conaffinity == 0]:
+        spec.delete(geom)
 
 
 class InsertionBench:
