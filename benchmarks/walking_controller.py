@@ -8,9 +8,10 @@ Rows (each ``jit(vmap(lax.scan(...)))`` over ``steps`` ticks at batch B):
 * ``loop`` — one tick of the whole closed loop: ``WalkingEnv.step`` = controller +
   ``CassieEnv.step`` (physics, health, sensors).
 
-Per row: microseconds per robot-tick, ratio to ``mjx.step`` and, for batch 1, the real-time
-factor ``control_dt / time per tick`` (the thesis ran its loop at 2 kHz: RTF >= 1 needs a
-tick under 500 us).
+Per row: microseconds per robot-tick (wall, and process CPU time user+sys, which a loaded
+shared CPU distorts less), ratio to ``mjx.step`` and, for batch 1, the real-time factor
+``control_dt / time per tick`` (the thesis ran its loop at 2 kHz: RTF >= 1 needs a tick under
+500 us).
 
   python benchmarks/walking_controller.py                           # CPU, batch 1
   scripts/gpu_run.sh python3 benchmarks/walking_controller.py --batches 1 16384 --laws pd passivity
@@ -35,13 +36,17 @@ from mujoco import mjx  # noqa: E402
 from bttamp.control import WalkCommand, WalkingConfig, WalkingEnv  # noqa: E402
 from bttamp.sim.cassie import CassieEnv  # noqa: E402
 
+_CPU = {}  # "last": CPU seconds per call of the latest _time (a side channel for the rows)
+
 
 def _time(fn, arg, reps):
+    """Wall seconds per call; the CPU seconds (user + sys of this process) go to _CPU["last"]."""
     jax.block_until_ready(fn(arg))  # compile + warm-up
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in range(reps):
         out = fn(arg)
     jax.block_until_ready(out)
+    _CPU["last"] = (time.process_time() - cpu) / reps
     return (time.perf_counter() - start) / reps
 
 
@@ -56,6 +61,10 @@ def bare(env: WalkingEnv, state, steps, reps):
         return jax.lax.scan(lambda d, _: (mjx.step(sys, d), None), d, None, length=steps)[0]
 
     return _time(jax.jit(jax.vmap(roll)), state.pipeline_state.data, reps) / steps
+
+
+def _cpu(steps):
+    return _CPU["last"] / steps
 
 
 def controller(env: WalkingEnv, state, steps, reps):
@@ -103,8 +112,10 @@ def main():
     dt = cassie.dt
     rows = []
     print(f"device: {jax.devices()[0].device_kind}  control_dt: {dt * 1e3:g} ms")
+    print(f"load average: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     print(
         f"{'law':>9} {'batch':>6} {'row':>10} {'us/robot-tick':>14} {'x mjx.step':>11} {'RTF':>7}"
+        f" {'cpu us/tick':>12} {'cpu x mjx':>10}"
     )
     for law in args.laws:
         env = WalkingEnv(cassie, WalkingConfig(law=law))
@@ -114,14 +125,20 @@ def main():
         for batch in args.batches:
             state = _batch(one, batch)
             base = bare(env, state, args.steps, args.reps)
+            base_cpu = _cpu(args.steps)
             for name, fn in (("mjx.step", None), ("controller", controller), ("loop", loop)):
                 t = base if fn is None else fn(env, state, args.steps, args.reps)
+                cpu = base_cpu if fn is None else _cpu(args.steps)
                 per = t / batch
                 rtf = dt / t if batch == 1 else float("nan")
                 rows.append({"law": law, "batch": batch, "row": name, "us_per_robot_tick": per * 1e6,
-                             "ratio_to_mjx_step": t / base, "rtf": rtf})  # fmt: skip
+                             "ratio_to_mjx_step": t / base, "rtf": rtf,
+                             "cpu_us_per_robot_tick": cpu / batch * 1e6,
+                             "cpu_ratio_to_mjx_step": cpu / base_cpu,
+                             "load_average": os.getloadavg()[0]})  # fmt: skip
                 print(f"{law:>9} {batch:>6} {name:>10} {per * 1e6:14.1f} {t / base:11.2f} "
-                      f"{rtf:7.2f}", flush=True)  # fmt: skip
+                      f"{rtf:7.2f} {cpu / batch * 1e6:12.1f} {cpu / base_cpu:10.2f}",
+                      flush=True)  # fmt: skip
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
 

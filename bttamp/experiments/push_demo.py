@@ -10,9 +10,10 @@ push-recovery behavior tree exists.
 Trigger phases are a grid (``phase_sampling: grid``, the ``phases`` list) or drawn uniformly in
 [0, 1) per trial (``uniform``: ``n_phases`` draws per direction x magnitude x seed, from
 ``phase_seed``). The phase is that of step ``trigger_step`` of the environment's gait clock
-(time since the last touch-down over its ``step_duration``, which with a walking controller is
-set to the controller's planned step time T at ``speed``); the controller's own phase
-``t_step / duration`` and stance leg at the push are recorded per trial too.
+(time since the last touch-down over the walking controller's planned step time T at the
+trial's speed, ``Push.step_duration``; at zero torque the env's ``step_duration``); the
+controller's own phase ``t_step / duration`` and stance leg at the push are recorded per trial
+too. ``speeds`` makes the commanded speed a sweep axis too (one batch, one compile).
 
 Survival is "not fallen" as :class:`bttamp.sim.cassie.CassieEnv` defines it (pelvis below
 ``min_pelvis_height`` or tilted past ``max_tilt``, sticky) over the whole rollout; recovery is
@@ -23,7 +24,6 @@ Wilson 95 % intervals (:func:`bttamp.sweep.wilson_interval`).
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Literal, NamedTuple
 
 import jax
@@ -57,6 +57,7 @@ class Config(ExperimentConfig):
     controller: Literal["none", "walking"] = "none"  # zero torque, or bttamp.control walking
     walking: WalkingSection = WalkingSection()  # law, footstep planner and gait (walking only)
     speed: float = 0.0  # commanded forward walking speed, m/s (walking only)
+    speeds: list[float] | None = None  # several speeds in one batch (a sweep axis); None: [speed]
     speed_ramp_s: float = pydantic.Field(1.0, ge=0)  # s, command ramp from standing to `speed`
     recovery_window: float = pydantic.Field(1.0, gt=0)  # s, speed averaged over the last window
     recovery_tolerance: float = pydantic.Field(0.1, gt=0)  # m/s, |mean v - v_cmd| to recover
@@ -75,22 +76,26 @@ class Config(ExperimentConfig):
         return v
 
 
-def step_period(cfg: Config) -> float:
-    """The walking controller's planned step time T at the commanded ``speed``, s."""
+def speeds(cfg: Config) -> list[float]:
+    """The commanded speeds of the sweep, m/s."""
+    return [cfg.speed] if cfg.speeds is None else list(cfg.speeds)
+
+
+def step_period(cfg: Config, speed: float | None = None) -> float:
+    """The walking controller's planned step time T at ``speed`` (default ``cfg.speed``), s."""
     wc = cfg.walking.walking_config()
-    return float(np.clip(wc.step_period + wc.step_period_slope * abs(cfg.speed), 0.25, 0.5))
+    v = cfg.speed if speed is None else speed
+    return float(np.clip(wc.step_period + wc.step_period_slope * abs(v), 0.25, 0.5))
 
 
 def make_env(cfg: Config) -> PushWrapper:
-    """The pushed Cassie; walking, its gait clock's step_duration is the controller's T."""
-    env_cfg = cfg.sim.env_config()
-    if cfg.controller == "walking":
-        env_cfg = dataclasses.replace(env_cfg, step_duration=step_period(cfg))
-    return PushWrapper(CassieEnv(env_cfg))
+    """The pushed Cassie (the walking trials' phase clock is their ``Push.step_duration``)."""
+    return PushWrapper(CassieEnv(cfg.sim.env_config()))
 
 
 class _PolicyState(NamedTuple):
     ctrl: object  # WalkingState, or None at zero torque
+    speed: jax.Array  # () commanded forward speed of this trial, m/s
     push_phase: jax.Array  # () controller phase t_step / duration when the push began (nan)
     push_stance: jax.Array  # () int32 controller stance leg then, 0 left / 1 right (-1)
     push_step: jax.Array  # () int32 controller step count then (-1)
@@ -106,7 +111,8 @@ def _policy(cfg: Config, env: PushWrapper):
     no_push = (jnp.full((), jnp.nan), jnp.full((), -1, jnp.int32), jnp.full((), -1, jnp.int32))
     if cfg.controller == "none":
         zero = zero_policy(env)
-        return (lambda p, state: (zero(None, state)[0], p)), lambda s: _PolicyState(None, *no_push)
+        init = lambda state, speed: _PolicyState(None, speed, *no_push)
+        return (lambda p, state: (zero(None, state)[0], p)), init
     from bttamp.control import WalkCommand, make_walking_controller
 
     cassie = env.unwrapped
@@ -122,12 +128,15 @@ def _policy(cfg: Config, env: PushWrapper):
             push_stance=jnp.where(first, c.stance, p.push_stance),
             push_step=jnp.where(first, c.step_count, p.push_step),
         )
-        v = jnp.minimum(t / ramp, 1.0) * cfg.speed
+        v = jnp.minimum(t / ramp, 1.0) * p.speed
         command = WalkCommand(jnp.stack([v, jnp.zeros(())]), jnp.zeros(()))
         torque, c = ctl.step(c, state.pipeline_state.data, command)
         return torque, p._replace(ctrl=c)
 
-    return policy, lambda state: _PolicyState(ctl.init(state.pipeline_state.data), *no_push)
+    def init(state, speed):
+        return _PolicyState(ctl.init(state.pipeline_state.data), speed, *no_push)
+
+    return policy, init
 
 
 def _make_chunk_fn(cfg: Config, env: PushWrapper):
@@ -150,14 +159,14 @@ def _make_chunk_fn(cfg: Config, env: PushWrapper):
             out["qpos"] = sim.data.qpos
         return out
 
-    def one(key, direction, phase, magnitude):
+    def one(key, direction, phase, magnitude, speed, period):
         push = Push.make(
             direction=direction, magnitude=magnitude, kind=kind, trigger_phase=phase,
-            trigger_step=cfg.trigger_step, duration=cfg.impulse_duration,
+            trigger_step=cfg.trigger_step, duration=cfg.impulse_duration, step_duration=period,
         )  # fmt: skip
         state = env.reset(key, push)
         state, pstate, trace = rollout(
-            env, policy, state, policy_init(state), steps, record, cfg.record_every
+            env, policy, state, policy_init(state, speed), steps, record, cfg.record_every
         )
         fell = trace["fallen"]
         sample_dt = cfg.record_every * env.dt
@@ -182,9 +191,11 @@ def _make_chunk_fn(cfg: Config, env: PushWrapper):
 
     def chunk_fn(points):
         keys = jax.vmap(jax.random.PRNGKey)(jnp.asarray(points["seed"], jnp.uint32))
+        f = lambda k: jnp.asarray(points[k], jnp.float32)
         out = batched(
-            keys, jnp.deg2rad(points["direction_deg"]), points["phase"], points["magnitude"]
-        )
+            keys, jnp.deg2rad(f("direction_deg")), f("phase"), f("magnitude"), f("speed"),
+            f("step_period_s"),
+        )  # fmt: skip
         return jax.device_get(out)
 
     return chunk_fn, steps
@@ -199,8 +210,9 @@ def sweep_points(cfg: Config) -> dict[str, np.ndarray]:
     """
     slots = len(cfg.phases) if cfg.phase_sampling == "grid" else cfg.n_phases
     points = grid({
-        "direction_deg": cfg.directions_deg, "phase_slot": list(range(slots)),
-        "magnitude": cfg.magnitudes, "repeat": list(range(cfg.seeds)),
+        "speed": speeds(cfg), "direction_deg": cfg.directions_deg,
+        "phase_slot": list(range(slots)), "magnitude": cfg.magnitudes,
+        "repeat": list(range(cfg.seeds)),
     })  # fmt: skip
     n = len(points["magnitude"])
     if cfg.phase_sampling == "grid":
@@ -209,6 +221,10 @@ def sweep_points(cfg: Config) -> dict[str, np.ndarray]:
         draws = np.random.default_rng(cfg.phase_seed).uniform(0.0, 1.0, n)
         points["phase"] = np.floor(draws * 1e4) / 1e4
     points["seed"] = cfg.seed * 100003 + np.arange(n)
+    walking = cfg.controller == "walking"  # zero torque: the env's gait clock (-1)
+    points["step_period_s"] = np.asarray(
+        [step_period(cfg, v) if walking else -1.0 for v in points["speed"]]
+    )
     return points
 
 
@@ -232,27 +248,41 @@ def binned_mean(values, rows, cols, n_rows: int, n_cols: int) -> np.ndarray:
         return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
-def speed_recovery(cfg: Config, com_vel: np.ndarray, sample_dt: float) -> dict[str, np.ndarray]:
+def speed_recovery(
+    cfg: Config, com_vel: np.ndarray, sample_dt: float, speed
+) -> dict[str, np.ndarray]:
     """Mean horizontal CoM velocity over the last ``recovery_window`` s and its error, per trial.
 
     Args:
       com_vel: (trials, samples, 3) world CoM velocity, sample k taken at (k + 1) sample_dt.
+      speed: () or (trials,) commanded forward speed (world x; heading command 0), m/s.
     """
     times = sample_dt * np.arange(1, com_vel.shape[1] + 1)
     last = times > times[-1] - cfg.recovery_window + 1e-9
     v = com_vel[:, last, :2].mean(axis=1)
-    error = np.hypot(v[:, 0] - cfg.speed, v[:, 1])
+    error = np.hypot(v[:, 0] - np.asarray(speed), v[:, 1])
     return {"vx_last": v[:, 0], "vy_last": v[:, 1], "speed_error_last": error}
 
 
-def _who(cfg: Config) -> str:
+def _who(cfg: Config, speed: float) -> str:
     if cfg.controller == "none":
         return "zero torque"
     w = cfg.walking
-    return f"{w.law.upper()}+{w.footstep.upper()} walking at {cfg.speed:g} m/s"
+    return f"{w.law.upper()}+{w.footstep.upper()} walking at {speed:g} m/s"
 
 
 def _plots(cfg: Config, out: RunDir, table: dict, pos: np.ndarray, vel: np.ndarray) -> None:
+    """The heat maps etc.; with several ``speeds`` one set per speed (suffix ``_v<speed>``)."""
+    all_speeds = speeds(cfg)
+    for v in all_speeds:
+        keep = table["speed"] == v
+        part = {k: np.asarray(c)[keep] for k, c in table.items()}
+        suffix = "" if len(all_speeds) == 1 else f"_v{v:g}".replace(".", "p")
+        _plots_one(cfg, out, part, pos[keep], vel[keep], v, suffix)
+
+
+def _plots_one(cfg, out, table, pos, vel, speed, suffix) -> None:
+    save = lambda name, fig: save(name + suffix, fig)
     labels, rows = phase_bins(cfg, table["phase"])
     mags = sorted(set(float(m) for m in cfg.magnitudes))
     dirs = sorted(set(float(d) for d in cfg.directions_deg))
@@ -260,48 +290,48 @@ def _plots(cfg: Config, out: RunDir, table: dict, pos: np.ndarray, vel: np.ndarr
     dir_col = np.searchsorted(np.asarray(dirs), table["direction_deg"])
     survived = np.isnan(table["fall_time"]).astype(float)
     what = "grid" if cfg.phase_sampling == "grid" else "uniform random, binned"
-    title = f"Cassie, {_who(cfg)}, {cfg.kind} push"
+    title = f"Cassie, {_who(cfg, speed)}, {cfg.kind} push"
     ylabel = f"trigger phase φ of step {cfg.trigger_step} ({what})"
     up = f"fraction still up after {cfg.duration:g} s"
     nr = len(labels)
-    out.save_figure("survival_heatmap", plotting.heatmap(
+    save("survival_heatmap", plotting.heatmap(
         mags, labels, binned_mean(survived, rows, mag_col, nr, len(mags)),
         xlabel="push magnitude Δv (m/s)", ylabel=ylabel, label=up,
         title=title + " (all directions)", vmin=0.0, vmax=1.0,
     ))  # fmt: skip
-    out.save_figure("survival_phase_direction", plotting.heatmap(
+    save("survival_phase_direction", plotting.heatmap(
         dirs, labels, binned_mean(survived, rows, dir_col, nr, len(dirs)),
         xlabel="push direction (deg from +x; 90 = left)", ylabel=ylabel, label=up,
         title=title + " (all magnitudes)", vmin=0.0, vmax=1.0,
     ))  # fmt: skip
     if "recovered" in table:
-        out.save_figure("recovery_phase_direction", plotting.heatmap(
+        save("recovery_phase_direction", plotting.heatmap(
             dirs, labels, binned_mean(table["recovered"], rows, dir_col, nr, len(dirs)),
             xlabel="push direction (deg from +x; 90 = left)", ylabel=ylabel,
             label=f"up and |v - v_cmd| < {cfg.recovery_tolerance:g} m/s over the last "
             f"{cfg.recovery_window:g} s", title=title + " (all magnitudes)", vmin=0.0, vmax=1.0,
         ))  # fmt: skip
-        out.save_figure("recovery_heatmap", plotting.heatmap(
+        save("recovery_heatmap", plotting.heatmap(
             mags, labels, binned_mean(table["recovered"], rows, mag_col, nr, len(mags)),
             xlabel="push magnitude Δv (m/s)", ylabel=ylabel,
             label=f"recovered (|v - v_cmd| < {cfg.recovery_tolerance:g} m/s)",
             title=title + " (all directions)", vmin=0.0, vmax=1.0,
         ))  # fmt: skip
-    out.save_figure("com_travel_heatmap", plotting.heatmap(
+    save("com_travel_heatmap", plotting.heatmap(
         mags, labels, binned_mean(table["com_travel"], rows, mag_col, nr, len(mags)),
         xlabel="push magnitude Δv (m/s)", ylabel=ylabel,
         label=f"CoM travel along the push in {cfg.duration:g} s (m)", title=title,
     ))  # fmt: skip
     fall = np.nan_to_num(table["fall_time"], nan=cfg.duration)
     n_dir = len(dirs)
-    out.save_figure("time_to_fall_polar", plotting.polar(
+    save("time_to_fall_polar", plotting.polar(
         np.deg2rad(dirs),
         {f"Δv={m:g} m/s": binned_mean(fall, dir_col, mag_col, n_dir, len(mags))[:, j]
          for j, m in enumerate(mags)},
         label="time to fall (s) by push direction",
     ))  # fmt: skip
     shown = range(min(12, len(pos)))
-    out.save_figure("com_phase_portrait", plotting.phase_portrait(
+    save("com_phase_portrait", plotting.phase_portrait(
         {f"{table['direction_deg'][i]:g}°, φ={table['phase'][i]:.3g}, {table['magnitude'][i]:g} m/s":
          (pos[i], vel[i]) for i in shown},
         axis="push-direction", title="CoM along the push direction",
@@ -362,7 +392,7 @@ def run(cfg: Config, out: RunDir) -> dict:
     walking = cfg.controller == "walking"
     if walking:
         sample_dt = cfg.record_every * env.dt
-        table.update(speed_recovery(cfg, traces["com_vel_trace"], sample_dt))
+        table.update(speed_recovery(cfg, traces["com_vel_trace"], sample_dt, table["speed"]))
         table["recovered"] = ~fell & (table["speed_error_last"] < cfg.recovery_tolerance)
         table["follow_s"] = cfg.duration - table["push_time"]
         lateral = np.sin(np.deg2rad(table["direction_deg"]))
@@ -399,6 +429,13 @@ def run(cfg: Config, out: RunDir) -> dict:
         "max_abs_dv_error": float(np.nanmax(np.abs(dv_error))),
     }
     if walking:
-        metrics["step_period_s"] = step_period(cfg)
+        metrics["step_period_s"] = {f"{v:g}": step_period(cfg, v) for v in speeds(cfg)}
         metrics.update(_walking_metrics(cfg, table))
+        if len(speeds(cfg)) > 1:
+            metrics["by_speed"] = {
+                f"{v:g}": _walking_metrics(
+                    cfg, {k: c[table["speed"] == v] for k, c in table.items()}
+                )
+                for v in speeds(cfg)
+            }
     return metrics

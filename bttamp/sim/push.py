@@ -2,7 +2,10 @@
 
 A push has a direction (angle in the horizontal plane from +x, rad), a magnitude given
 as a CoM velocity change Δv (m/s, as the thesis defines its experiments) and a trigger:
-a gait phase φ within step ``trigger_step``, or a time. Two models:
+a gait phase φ within step ``trigger_step``, or a time. The phase is the environment's gait
+phase (time since the last touch-down over ``CassieEnvConfig.step_duration``) or, when the
+push's ``step_duration`` is > 0, time since the last touch-down over that (e.g. the planned
+step time of the walking controller of that trial, so one batch can mix speeds). Two models:
 
 * ``"velocity"``: an instantaneous jump Δv of the floating base, so every body, and hence
   the CoM, gains exactly Δv;
@@ -46,6 +49,7 @@ class Push(NamedTuple):
     trigger_step: jax.Array  # int, which step the phase refers to (0 = the first)
     trigger_time: jax.Array  # s; >= 0 triggers at this time instead of by phase
     duration: jax.Array  # s, impulse duration (ignored for VELOCITY)
+    step_duration: jax.Array  # s; > 0: the phase is time since the last touch-down over this
 
     @classmethod
     def make(
@@ -57,12 +61,13 @@ class Push(NamedTuple):
         trigger_step=0,
         trigger_time=-1.0,
         duration=0.1,
+        step_duration=-1.0,
     ) -> Push:
         f = lambda x: jnp.asarray(x, jnp.float32)
         i = lambda x: jnp.asarray(x, jnp.int32)
         return cls(
             f(direction), f(magnitude), i(kind), f(trigger_phase), i(trigger_step),
-            f(trigger_time), f(duration),
+            f(trigger_time), f(duration), f(step_duration),
         )  # fmt: skip
 
 
@@ -101,10 +106,13 @@ class PushWrapper(Wrapper):
 
     def _triggered(self, sim: CassieSim, push: Push) -> jax.Array:
         by_time = (push.trigger_time >= 0) & (sim.time >= push.trigger_time)
+        own = (sim.time - sim.gait.step_start) / jnp.maximum(push.step_duration, 1e-9)
+        own = jnp.clip(own, 0.0, 1.0 - 1e-6)  # as advance_gait clips the env's phase
+        phase = jnp.where(push.step_duration > 0, own, sim.gait.phase)
         by_phase = (
             (push.trigger_time < 0)
             & (sim.gait.step_count == push.trigger_step)
-            & (sim.gait.phase >= push.trigger_phase)
+            & (phase >= push.trigger_phase)
         )
         late = (push.trigger_time < 0) & (sim.gait.step_count > push.trigger_step)
         return (by_time | by_phase | late) & (push.magnitude != 0)

@@ -32,6 +32,7 @@ class _Data:
 class _Gait:
     phase: jax.Array
     step_count: jax.Array
+    step_start: jax.Array
 
 
 @struct.dataclass
@@ -54,7 +55,8 @@ class PointMass(Env):
         return sim.data.qpos, sim.data.kin_vel
 
     def _gait(self, t):
-        return _Gait(jnp.mod(t, STEP_S) / STEP_S, jnp.floor(t / STEP_S).astype(jnp.int32))
+        k = jnp.floor(t / STEP_S)
+        return _Gait(jnp.mod(t, STEP_S) / STEP_S, k.astype(jnp.int32), k * STEP_S)
 
     def reset(self, rng):
         v0 = jax.random.normal(rng, (3,))
@@ -118,6 +120,16 @@ def test_velocity_push_at_a_phase_starts_on_time_and_adds_exactly_dv():
     )
 
 
+def test_phase_of_an_own_step_duration_triggers_at_that_fraction_of_it():
+    """With Push.step_duration = 0.25 s the phase is time since touch-down over 0.25 s."""
+    push = Push.make(magnitude=0.2, trigger_phase=0.6, trigger_step=2, step_duration=0.25)
+    _, states = _run(push, 120)
+    start = float(states[-1].info["push"].start_time)
+    # First control-step state with t - 2 STEP_S >= 0.6 * 0.25 s (the env's own phase would
+    # put it at 0.6 * STEP_S).
+    assert 2 * STEP_S + 0.15 - 1e-6 <= start <= 2 * STEP_S + 0.15 + DT + 1e-6
+
+
 def test_impulse_push_measures_the_force_integral_over_its_duration():
     push = Push.make(direction=-1.2, magnitude=0.5, kind=IMPULSE, trigger_time=0.05, duration=0.1)
     _, states = _run(push, 30, seed=3)
@@ -164,7 +176,7 @@ def test_phase_bins_binned_mean_and_speed_recovery_against_their_definitions():
     t = 0.02 * np.arange(1, 151)
     vel = np.stack([0.45 + 0.1 * np.sin(2 * np.pi * t / 0.25), 0.03 + 0.2 * np.cos(2 * np.pi * t / 0.5),
                     0 * t], axis=-1)[None]  # fmt: skip
-    r = speed_recovery(cfg, vel, 0.02)
+    r = speed_recovery(cfg, vel, 0.02, np.array([0.5]))
     np.testing.assert_allclose([r["vx_last"][0], r["vy_last"][0]], [0.45, 0.03], atol=1e-9)
     np.testing.assert_allclose(r["speed_error_last"][0], np.hypot(0.05, 0.03), atol=1e-9)
 
