@@ -20,6 +20,7 @@ __all__ = [
     "apply_overrides",
     "config_class",
     "load_config",
+    "parse_override",
     "to_yaml",
 ]
 
@@ -74,7 +75,15 @@ def _key_lines(text: str) -> dict[tuple[str, ...], int]:
     return lines
 
 
-def _parse_override(item: str) -> tuple[list[str], Any]:
+def parse_override(item: str) -> tuple[list[str], Any]:
+    """Splits a ``key=value`` override into its dotted key path and YAML-parsed value.
+
+    ``"walking.step_period=0.3"`` gives ``(["walking", "step_period"], 0.3)``; ``[1, 2]`` is a
+    list, ``true`` a bool, an empty value the empty string.
+
+    Raises:
+      ConfigError: no ``=``, an empty key part, or a value that is not valid YAML.
+    """
     if "=" not in item:
         raise ConfigError(f"override {item!r} is not of the form key=value (e.g. seed=3)")
     key, raw = item.split("=", 1)
@@ -85,6 +94,9 @@ def _parse_override(item: str) -> tuple[list[str], Any]:
     except yaml.YAMLError as e:
         raise ConfigError(f"override {item!r}: value is not valid YAML: {e}") from None
     return key.split("."), value
+
+
+_parse_override = parse_override  # the session-1 name, kept for its callers
 
 
 def apply_overrides(
@@ -98,7 +110,7 @@ def apply_overrides(
     data = yaml.safe_load(yaml.safe_dump(data))  # deep copy of plain data
     touched = set()
     for item in overrides:
-        path, value = _parse_override(item)
+        path, value = parse_override(item)
         model, node = cls, data
         for depth, part in enumerate(path):
             fields = model.model_fields if model is not None else None

@@ -17,7 +17,6 @@ percentiles relative to each motor's limit.
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import resource
 import time
@@ -28,19 +27,27 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from bttamp.control import WalkCommand, WalkingConfig, cassie_kinematics, make_walking_controller
+from bttamp.config import parse_override
+from bttamp.control import (
+    WalkCommand,
+    WalkingConfig,
+    cassie_indices,
+    cassie_kinematics,
+    make_walking_controller,
+)
 from bttamp.sim import cassie_constants as names
 from bttamp.sim.cassie_model import build_model
 
 
-def _parse_set(items):
+def _walking_overrides(items) -> dict:
+    """``--set key=value`` items as WalkingConfig keywords, parsed by
+    :func:`bttamp.config.parse_override` (YAML values; lists become tuples)."""
     out = {}
     for item in items or []:
-        k, v = item.split("=", 1)
-        try:
-            out[k] = ast.literal_eval(v)
-        except (ValueError, SyntaxError):
-            out[k] = v
+        path, value = parse_override(item)
+        if len(path) != 1:
+            raise SystemExit(f"--set {item!r}: WalkingConfig keys are not dotted")
+        out[path[0]] = tuple(value) if isinstance(value, list) else value
     return out
 
 
@@ -56,15 +63,27 @@ def main():
     ap.add_argument("--out", default=None, help="JSON file for the summary")
     ap.add_argument("--log", default=None, help="npz file for the per-tick log")
     ap.add_argument(
-        "--contacts", action="store_true", help="log per-foot contact count, normal force, yaw moment"
+        "--contacts",
+        action="store_true",
+        help="log per-foot contact count, normal force, yaw moment",
     )
+    ap.add_argument("--foot-condim", type=int, default=None, help="plant only: foot condim")
+    ap.add_argument("--foot-torsion", type=float, default=None, help="plant: torsional mu, m")
+    ap.add_argument("--cone", default=None, help="plant only: pyramidal / elliptic")
     args = ap.parse_args()
 
     model = build_model()
+    for g in cassie_indices(model).foot_geom:  # plant-only contact edits (diagnostics)
+        if args.foot_condim is not None:
+            model.geom_condim[g] = args.foot_condim
+        if args.foot_torsion is not None:
+            model.geom_friction[g, 1] = args.foot_torsion
+    if args.cone == "elliptic":
+        model.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     wide = build_model()
     wide.actuator_ctrlrange[:] = np.array([-1e6, 1e6])
     lo, hi = model.actuator_ctrlrange.T.astype(np.float32)
-    config = WalkingConfig(law=args.law, footstep="alip", **_parse_set(args.set))
+    config = WalkingConfig.for_law(args.law, footstep="alip", **_walking_overrides(args.set))
     dt = args.substeps * model.opt.timestep
     mx = mjx.put_model(wide)
     ctl = make_walking_controller(wide, mx, config, dt)
@@ -209,6 +228,7 @@ def main():
         config={k: v for k, v in vars(config).items()},
         law=args.law,
         substeps=args.substeps,
+        plant=dict(foot_condim=args.foot_condim, foot_torsion=args.foot_torsion, cone=args.cone),
         loop_cpu_s=cpu,
         loop_wall_s=wall,
         process_cpu_s=ru.ru_utime + ru.ru_stime,

@@ -23,7 +23,6 @@ On a GPU: ``scripts/gpu_run.sh python3 scripts/walk_passivity_mjx.py ...`` (writ
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import os
 import pathlib
@@ -33,14 +32,17 @@ import time
 import numpy as np
 
 
-def _parse_set(items):
+def _walking_overrides(items) -> dict:
+    """``--set key=value`` items as WalkingConfig keywords, parsed by
+    :func:`bttamp.config.parse_override` (YAML values; lists become tuples)."""
+    from bttamp.config import parse_override
+
     out = {}
     for item in items or []:
-        k, v = item.split("=", 1)
-        try:
-            out[k] = ast.literal_eval(v)
-        except (ValueError, SyntaxError):
-            out[k] = v
+        path, value = parse_override(item)
+        if len(path) != 1:
+            raise SystemExit(f"--set {item!r}: WalkingConfig keys are not dotted")
+        out[path[0]] = tuple(value) if isinstance(value, list) else value
     return out
 
 
@@ -64,7 +66,7 @@ def main():
     from bttamp.experiments.walk_common import batched_walks, split_log
     from bttamp.sim.cassie import CassieEnv
 
-    wcfg = WalkingConfig(law=args.law, footstep="alip", **_parse_set(args.set))
+    wcfg = WalkingConfig.for_law(args.law, footstep="alip", **_walking_overrides(args.set))
     env = CassieEnv(CassieSimSection().env_config())
     speeds = np.repeat(np.asarray(args.speeds, np.float32), args.seeds)
     params = np.stack([speeds, np.full_like(speeds, args.ramp)], axis=1)

@@ -41,15 +41,18 @@ from bttamp.control._passivity import (
 from bttamp.control._reduced import ReducedModel, constraint_map, dof_partition, reduced_model
 from bttamp.control._swing import SwingReference, bezier, swing_reference
 from bttamp.control._walking import (
+    LAW_DEFAULTS,
     WalkCommand,
     WalkingConfig,
     WalkingController,
     WalkingState,
     foot_in_contact,
     make_walking_controller,
+    pelvis_yaw_rate,
 )
 
 __all__ = [
+    "LAW_DEFAULTS",
     "OUTPUT_NAMES",
     "CassieIndices",
     "CassieKinematics",
@@ -85,6 +88,7 @@ __all__ = [
     "heuristic_footstep",
     "lip_orbit_velocity",
     "make_walking_controller",
+    "pelvis_yaw_rate",
     "measured_base_output_rates",
     "peak_to_valley",
     "passivity_torque",

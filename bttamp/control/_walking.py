@@ -137,7 +137,25 @@ class WalkingConfig:
     # Measured (C plant, 1.5 / 2.0 m/s): 20 N m left the +-0.3-0.4 rad pelvis yaw swing as
     # it was; not a fix on its own, left off.
     passivity_stance_yaw_limit: float | None = None
+    # Passivity: D term of the stance hip-yaw output from the measured pelvis yaw rate, the
+    # rate of that output's error e_1 = -(psi_pelvis - psi) (y_d of slot 1 is
+    # q_yaw + psi_pelvis - psi). Off: the hip-yaw joint rate, equal to -psi_pelvis' only
+    # while the stance foot holds its yaw.
+    passivity_heading_rate: bool = False
+    # Weight of the heading correction in the swing hip-yaw output's desired value
+    # (y_d = weight * clip(psi - psi_pelvis, +-0.35 rad)); 0 holds the swing hip yaw at zero.
+    # The hip-yaw motor turning the swing leg against the pelvis yaw pushes the pelvis the
+    # other way (its reaction), which only the stance foot's friction can take back.
+    swing_yaw_heading: float = 1.0
     pd_feedforward: float = 0.0  # PD law: scale of the Mbar qdd_r feedforward (not eq. 3.10)
+
+    @classmethod
+    def for_law(cls, law: str, **overrides) -> WalkingConfig:
+        """The config of ``law`` with its per-law defaults (:data:`LAW_DEFAULTS`), then
+        ``overrides``: ``WalkingConfig.for_law("passivity")`` is the tuned passivity setup."""
+        if law not in LAW_DEFAULTS:
+            raise ValueError(f"WalkingConfig.for_law: law must be 'pd' or 'passivity', got {law!r}")
+        return cls(law=law, **{**LAW_DEFAULTS[law], **overrides})
 
     def __post_init__(self):
         if self.law not in ("pd", "passivity"):
@@ -153,6 +171,16 @@ class WalkingConfig:
             value = getattr(self, key)
             if isinstance(value, (int, float)) and value <= 0:  # traced values are not checked
                 raise ValueError(f"WalkingConfig.{key} must be > 0, got {value}")
+
+
+# Per-law defaults applied by WalkingConfig.for_law (and so by the walking experiments) on
+# top of the shared fields above, which are the PD law's tuned values.
+# Passivity (session 3, MJX 60 s): T = 0.3 s at zero speed and max_step 0.8 m walked 0.5 and
+# 1.0 m/s (1.0 m/s: speed error -0.0013 m/s).
+LAW_DEFAULTS: dict[str, dict] = {
+    "pd": {},
+    "passivity": {"step_period": 0.3, "max_step": 0.8},
+}
 
 
 class WalkCommand(NamedTuple):
@@ -195,6 +223,16 @@ _STANCE_LEG_SLOT = jnp.arange(9) == 3
 
 def _wrap(a):
     return jnp.arctan2(jnp.sin(a), jnp.cos(a))
+
+
+def pelvis_yaw_rate(rot: jax.Array, omega_body: jax.Array) -> jax.Array:
+    """() d/dt atan2(R_10, R_00) (rad/s) of a body with orientation ``rot`` (3, 3) turning at
+    ``omega_body`` (3,) rad/s in its own frame (MuJoCo's free-joint qvel[3:6]).
+
+    ``dR/dt = R [omega]x``; the yaw of the ZYX angles is ``atan2(R_10, R_00)``.
+    """
+    rdot = rot @ jnp.cross(omega_body, -jnp.eye(3))  # R [w]x: column j is R (w x e_j)
+    return (rot[0, 0] * rdot[1, 0] - rot[1, 0] * rdot[0, 0]) / (rot[0, 0] ** 2 + rot[1, 0] ** 2)
 
 
 def foot_in_contact(idx: CassieIndices, kin: CassieKinematics, height: float) -> jax.Array:
@@ -354,7 +392,7 @@ def make_walking_controller(
                 cfg.torso_pitch,
                 leg_st,
                 pol[0],
-                jnp.clip(_wrap(psi - psi_p), -0.35, 0.35),
+                cfg.swing_yaw_heading * jnp.clip(_wrap(psi - psi_p), -0.35, 0.35),
                 pol[1],
                 pol[2],
                 0.0,
@@ -412,6 +450,9 @@ def make_walking_controller(
                 rate_rigid = measured_base_output_rates(out.jac, tmap, data.qvel, perm)
                 de = jnp.where(_TORSO_SLOTS | _STANCE_LEG_SLOT, rate_full, rate_rigid) - dy_d
                 de_q = solve(de)
+            if cfg.passivity_heading_rate:
+                de = de.at[1].set(-pelvis_yaw_rate(kin.pelvis_rot, data.qvel[3:6]))
+                de_q = solve(de)
             extra = output_rate if cfg.passivity_jdot else None
             red, mbar_rate, jdot_qd = reduced_model_rate(
                 idx, mx, data, qrate, st, perm, body_mass, extra
@@ -451,6 +492,7 @@ def motor_names(model: mujoco.MjModel) -> list[str]:
 
 
 __all__ = [
+    "LAW_DEFAULTS",
     "WalkCommand",
     "WalkingConfig",
     "WalkingController",
@@ -458,4 +500,5 @@ __all__ = [
     "foot_in_contact",
     "make_walking_controller",
     "motor_names",
+    "pelvis_yaw_rate",
 ]

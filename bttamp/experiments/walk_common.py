@@ -24,7 +24,10 @@ __all__ = ["WalkingSection", "batched_walks", "split_log"]
 class WalkingSection(Section):
     """Walking controller settings (see :class:`bttamp.control.WalkingConfig`).
 
-    A field left at None takes the ``WalkingConfig`` default (one place for the defaults).
+    A field left at None takes the ``WalkingConfig.for_law(law)`` default (one place for the
+    defaults: the shared fields, then ``bttamp.control.LAW_DEFAULTS``). The shared fields here
+    apply to every law; the ``passivity_*`` fields to the passivity law only (over the shared
+    ones), so one config runs both laws with their own settings (``walk_sweep``).
     """
 
     law: Literal["pd", "passivity"] = "pd"
@@ -38,13 +41,23 @@ class WalkingSection(Section):
     alip_vz: float | None = None  # weight of v_z in eq. 4.7-4.8
     speed_integral_gain: float | None = pydantic.Field(None, ge=0)  # 1/s
     speed_integral_limit: float | None = pydantic.Field(None, ge=0)  # m/s
+    passivity_step_period: float | None = pydantic.Field(None, gt=0)  # s, passivity T at 0 m/s
+    passivity_step_period_slope: float | None = None  # s per m/s, passivity law
+    passivity_max_step: float | None = pydantic.Field(None, gt=0)  # m, passivity law
 
     def walking_config(self, **override):
+        """The ``WalkingConfig`` of ``override.get("law", self.law)``."""
         from bttamp.control import WalkingConfig
 
         fields = {f.name for f in dataclasses.fields(WalkingConfig)}
-        kw = {k: v for k, v in self.model_dump().items() if k in fields and v is not None}
-        return WalkingConfig(**{**kw, **override})
+        dump = self.model_dump()
+        law = override.pop("law", self.law)
+        kw = {k: v for k, v in dump.items() if k in fields and v is not None and k != "law"}
+        if law == "passivity":
+            for k, v in dump.items():
+                if k.startswith("passivity_") and v is not None:
+                    kw[k.removeprefix("passivity_")] = v
+        return WalkingConfig.for_law(law, **{**kw, **override})
 
 
 class _SelectController:
