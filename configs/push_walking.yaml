@@ -2,11 +2,9 @@
 # 0.5 m/s, pushed 0.3 m/s left or right at a uniformly random phase of its 6th step (16 phases x
 # 2 initial-pose seeds per direction: 64 trials), followed >= 3 s after the push: issue 7's
 # "0.3 m/s lateral push at a random phase in 90 % of trials". CPU: ~1 min compile, then one vmap
-# of 64. Other speeds / laws: speed=0.0, speed=1.0, walking.law=passivity (use another run=).
-# Big version on one GPU (issue 7 heat map, phase x magnitude x direction x speed): see
-# scripts in the issue note, e.g.
-#   scripts/gpu_run.sh python3 -m bttamp.cli run configs/push_walking.yaml run=gpu_v05 \
-#     n_phases=64 seeds=4 'magnitudes=[0.1,0.2,0.3,0.4,0.5]' chunk_size=2560
+# of 64. Other speeds / laws: 'speeds=[0.0,1.0]' chunk_size=128 (one batch), or
+# walking.law=passivity (use another run=). The big version for one GPU (0 / 0.5 / 1.0 m/s x
+# magnitudes 0.1-0.5 x 64 phases x 4 seeds): configs/push_walking_gpu.yaml.
 experiment: push_demo
 run: walking
 controller: walking
