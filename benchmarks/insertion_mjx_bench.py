@@ -67,7 +67,8 @@ def main() -> None:
     ap.add_argument("--error", type=float, default=0.5, help="x the connector diagonal")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--policy", action="store_true", help="the JAX insertion policy in the loop")
-    ap.add_argument("--variant", type=int, default=0, help="--policy: connector variant 0..9")
+    ap.add_argument("--strategy", default="edge", choices=("edge", "spiral"),
+                    help="--policy: the JAX policy's Search")  # fmt: skip
     ap.add_argument("--angle", type=float, default=1.0, help="--policy: deg per axis")
     ap.add_argument("--t-max", type=float, default=30.0, help="--policy: s simulated")
     ap.add_argument("--no-host", action="store_true", help="--policy: MJX only")
@@ -132,39 +133,41 @@ def policy_main(args) -> None:
     import json
     import pathlib
 
-    from bttamp.experiments.insertion_table import _error
     from bttamp.manipulation.skills.insertion_jax import InsertionPolicy
     from bttamp.manipulation.skills.insertion_jax_plant import MjxBatch, run_host
+    from bttamp.manipulation.skills.insertion_phases import SearchConfig
 
-    g = connector_variants(args.category)[args.variant]
-    rng = np.random.default_rng(args.seed)
-    errs = [
-        _error(rng, diagonal(g), args.error, math.radians(args.angle)) for _ in range(args.batch)
-    ]
-    policy = InsertionPolicy(r_max=0.6 * diagonal(g) + 1e-3)
-    batch = MjxBatch(policy, g, errs)
+    trials = table_trials(args.seed, args.error, args.angle)
+    sel = [t for t in trials if t["category"] == args.category][: args.batch]
+    gs, errs = [t["g"] for t in sel], [t["err"] for t in sel]
+    r_max = max(0.6 * diagonal(t["g"]) for t in trials) + 1e-3  # as the experiment's policy
+    policy = InsertionPolicy(search=SearchConfig(args.strategy), r_max=r_max)
+    t0 = time.perf_counter()
+    batch = MjxBatch(policy, gs, errs)
+    build_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     batch.compile(args.t_max)
     compile_s = time.perf_counter() - t0
     outs, st, rollout_s = batch.run(args.t_max)
     steps = int(np.max(np.asarray(st.k)))
-    final = lambda o: next((p for p in ("Meet", "Search", "Embed", "Lock", "Unlock", "Unplug")
-                            if not o["ok"][p]), "done")  # noqa: E731  # fmt: skip
-    res = {"category": args.category, "variant": g.name, "batch": args.batch, "t_max": args.t_max,
-           "device": str(jax.devices()[0]), "compile_s": compile_s, "rollout_s": rollout_s,
-           "steps": steps, "mjx_ms_per_step": 1e3 * rollout_s / max(steps, 1),
-           "mjx_final": [final(o) for o in outs], "mjx_removed": [o["removed"] for o in outs],
+    res = {"category": args.category, "variants": [g.name for g in gs], "batch": len(sel),
+           "t_max": args.t_max, "strategy": args.strategy, "device": str(jax.devices()[0]),
+           "build_s": build_s, "compile_s": compile_s, "rollout_s": rollout_s, "steps": steps,
+           "mjx_ms_per_step": 1e3 * rollout_s / max(steps, 1),
+           "mjx_final": [_final(o) for o in outs], "mjx_removed": [o["removed"] for o in outs],
            "mjx_time": [o["time"] for o in outs]}  # fmt: skip
     if not args.no_host:
         cpu = jax.devices("cpu")[0]
         t0 = time.perf_counter()
         with jax.default_device(cpu):
-            host = [run_host(policy, g, e, t_max=args.t_max)[0] for e in errs]
+            host = [
+                run_host(policy, g, e, t_max=args.t_max)[0] for g, e in zip(gs, errs, strict=True)
+            ]
         res["host_s"] = time.perf_counter() - t0
-        res["host_final"] = [final(o) for o in host]
+        res["host_final"] = [_final(o) for o in host]
         res["host_time"] = [o["time"] for o in host]
         same = [
-            final(a) == final(b) and a["removed"] == b["removed"]
+            _final(a) == _final(b) and a["removed"] == b["removed"]
             for a, b in zip(outs, host, strict=True)
         ]
         res["agreement"] = float(np.mean(same))
@@ -173,6 +176,25 @@ def policy_main(args) -> None:
         p = pathlib.Path(args.json)
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(json.dumps(res, indent=1))
+
+
+def table_trials(seed=0, error=0.5, angle_deg=1.0, trials=50, variants=(0, 2, 4, 6, 8)):
+    """``insertion_table``'s trials (its sampler and order): list of {category, index, g, err}."""
+    from bttamp.experiments.insertion_table import _error
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for cat in ("dsub", "iec", "bnc", "rj45", "hdmi"):
+        for i in range(trials):
+            g = connector_variants(cat)[variants[i % len(variants)]]
+            err = _error(rng, diagonal(g), error, math.radians(angle_deg))
+            out.append({"category": cat, "index": i, "g": g, "err": err})
+    return out
+
+
+def _final(o) -> str:
+    return next((p for p in ("Meet", "Search", "Embed", "Lock", "Unlock", "Unplug")
+                 if not o["ok"][p]), "done")  # fmt: skip
 
 
 if __name__ == "__main__":

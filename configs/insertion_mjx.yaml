@@ -20,6 +20,7 @@ phases_table: results/insertion_table/s3_edge40_seed0  # host phases' per-trial 
 mjx: false              # JAX policy on MJX, one batched rollout per category; GPU: mjx=true
 mjx_trials: null        # per category (null: all)
 mjx_chunk: 100          # control periods (5 physics steps each) per scan chunk
+mjx_parallel_compile: true  # compile all categories at once (threads), then roll out each
 t_max: 60.0             # s simulated, longest trial
 host_trials: null       # per category on the host plants (null: all)
 host_categories: []     # host plants run only these ([]: all; the sampler always draws all)

@@ -69,6 +69,7 @@ class Config(ExperimentConfig):
     mjx_trials: int | None = None  # per category, the first ones (None: all)
     mjx_categories: list[str] = []  # MJX runs only these (the sampler draws all); []: all
     mjx_chunk: int = 100  # control periods per scan chunk
+    mjx_parallel_compile: bool = True  # compile every category's rollout at once (threads)
     t_max: float = 60.0  # s simulated: longest trial of a rollout (host and MJX)
     import_dirs: list[str] = []  # run folders whose <plant>_trials.jsonl merge in (e.g. a GPU run)
     cached_only: bool = False  # run nothing: tables from the trials found in import_dirs
@@ -137,6 +138,22 @@ def _resumable(cfg, out, plant, trials, fn) -> None:
                 key = (t["category"], t["index"])
                 if key in done:
                     t[plant] = done[key]
+
+
+def _import_rest(cfg, trials) -> None:
+    """Fills every plant's outcome a trial still lacks from ``cfg.import_dirs`` (plants this
+    run did not run: e.g. a GPU run with ``host=false`` compares its MJX rollouts with the host
+    outcomes of ``benchmarks/insertion_mjx_seed0``)."""
+    import pathlib
+
+    for plant in ("host", "phases", "mjx"):
+        done = {}
+        for d in cfg.import_dirs:
+            _load(pathlib.Path(d) / f"{plant}_trials.jsonl", done)
+        for t in trials:
+            key = (t["category"], t["index"])
+            if plant not in t and key in done:
+                t[plant] = done[key]
 
 
 def _groups(cfg, trials, plant):
@@ -250,25 +267,48 @@ def run(cfg: Config, out: RunDir) -> dict:
         _resumable(cfg, out, "phases", trials, phases)
         metrics["host_phases_cpu_s"] = time.process_time() - c0
     if cfg.mjx:
-        w0, timing = time.perf_counter(), {"compile_s": 0.0, "rollout_s": 0.0}
+        w0, timing, built = time.perf_counter(), {}, {}
 
-        def mjx(group):
+        def build(group):
+            cat = group[0]["category"]
+            c1 = time.perf_counter()
             batch = MjxBatch(policy, [t["g"] for t in group], [t["err"] for t in group], phase,
                              chunk=cfg.mjx_chunk)  # fmt: skip
+            timing[f"mjx_build_s/{cat}"] = time.perf_counter() - c1
             c1 = time.perf_counter()
             batch.compile(cfg.t_max)
-            timing["compile_s"] += time.perf_counter() - c1
+            timing[f"mjx_compile_s/{cat}"] = time.perf_counter() - c1
+            return batch
+
+        if cfg.mjx_parallel_compile and not cfg.cached_only:  # XLA compiles in threads
+            from concurrent.futures import ThreadPoolExecutor
+
+            groups = [g for g in _groups(cfg, trials, "mjx") if g]
+            c1 = time.perf_counter()
+            with ThreadPoolExecutor(len(groups) or 1) as ex:
+                for g, b in zip(groups, ex.map(build, groups), strict=True):
+                    built[g[0]["category"]] = (len(g), b)
+            timing["mjx_compile_wall_s"] = time.perf_counter() - c1
+
+        def mjx(group):
+            cat = group[0]["category"]
+            n, batch = built.get(cat, (None, None))
+            if batch is None or n != len(group):  # resumed: only the missing trials
+                batch = build(group)
             outs, _, wall = batch.run(cfg.t_max)
-            timing["rollout_s"] += wall
-            print(f"mjx {group[0]['category']}: {len(group)} trials, compile "
-                  f"{timing['compile_s']:.1f} s (so far), rollout {wall:.1f} s", flush=True)  # fmt: skip
+            timing[f"mjx_rollout_s/{cat}"] = wall
+            print(f"mjx {cat}: {len(group)} trials, compile "
+                  f"{timing.get(f'mjx_compile_s/{cat}', 0):.1f} s, rollout {wall:.1f} s",
+                  flush=True)  # fmt: skip
             return outs
 
         _resumable(cfg, out, "mjx", trials, mjx)
+        metrics.update(timing)
         metrics["mjx_wall_s"] = time.perf_counter() - w0
-        metrics["mjx_compile_s"] = timing["compile_s"]
-        metrics["mjx_rollout_s"] = timing["rollout_s"]
+        metrics["mjx_compile_s"] = sum(v for k, v in timing.items() if "mjx_compile_s/" in k)
+        metrics["mjx_rollout_s"] = sum(v for k, v in timing.items() if "rollout" in k)
 
+    _import_rest(cfg, trials)
     rows = {k: [] for k in ("category", "variant", "dx_mm", "dy_mm", "dyaw_deg")}
     plants = [p for p in ("host", "mjx", "phases") if any(p in t for t in trials)]
     for p in plants:

@@ -22,13 +22,24 @@ Blackboard (dict pytree, float32; every leaf has the same five ports, defaults `
 | ``scratch`` | (``SCRATCH``,) | the running leaf's own state (start pose, stage, timers); re-set on its first tick |
 | ``cmd`` | (31,) | the ``Command``: x_d, v_ff, lam_d, kp_x, kp_f (6 each), press |
 
-Deviations from the host phases: Search is the spiral of eq. 5.12-5.14 for every strategy (the
-host's ``edge`` search of the rectangular ports, ``insertion_edge``, is not transcribed); at most
-``MAX_MISSES`` misses are remembered; float32 instead of float64, with a ``EPS_T`` margin on
-every duration threshold and the trial time taken as k dt (the step count), so both plants see
-the same clock. The phase transitions equal the host phases' tick for tick on a scripted contact
-world (tests/manipulation/test_insertion_jax.py); on the bench the float32 rounding shifts a
-long spiral search by a tick or two, which can change a chaotic trial's path.
+The Search leaf is the spiral of eq. 5.12-5.14 with the dip circle (eq. 5.15), or, for a policy
+built with ``SearchConfig("edge")``, on rectangular ports (the per-trial ``has_bounds``) the
+contact-state edge search of ``insertion_edge`` (``insertion_jax_edge``: its slides, the edge law,
+lift/move/down, the lead-in probes with rest-gated yaw, probe restarts, the yaw sweep, the fine
+spiral and the relocating passes); BNC keeps the spiral, as the host leaf. Embed has the host's
+yaw wiggle after ``wiggle_after`` s without progress and the ``embed_tilt`` roll/pitch bound;
+Recover counts attempts (``attempts``) and after the edge search goes back over the port's last
+estimate with the meet's orientation (the host's session-3 fix). Deviations from the host
+phases: at most ``MAX_MISSES`` misses are remembered; the edge search's ``resume`` branch (the
+fine spiral resumed after Recover, which the host's Recover never requests after an edge
+search) is not transcribed; float32 instead of float64, with a ``EPS_T`` margin on every
+duration threshold and the trial time taken as k dt (the step count), so both plants see the
+same clock. The phase transitions equal the host phases' tick for tick on a scripted contact
+world, and the edge search replays the host's commands tick for tick on recorded bench
+observations (tests/manipulation/test_insertion_jax.py); on the bench the float32 rounding and
+the host's float64 clock (from about half the start times 100 steps of 2 ms sum to less than
+0.2 s, and the host's 0.2 s probe takes 21 ticks) shift phase ends by a few ticks, which can
+change a chaotic trial's path.
 
 Measured (CPU here, 2 cores, load 18-29; ``configs/insertion_mjx.yaml``, the Table 5.4 trials of
 ``insertion_table``, seed 0): the JAX policy on the C-MuJoCo bench against the host phases with
