@@ -293,3 +293,108 @@ def test_plant_readout_matches_bench(policy):
     batch.tab, batch.plug, batch.press = b.tab, b.plug, b.press
     xf = batch._xfrc(mjx.put_data(b.model, b.data), jnp.float32(3.0))
     np.testing.assert_allclose(np.asarray(xf), b.data.xfrc_applied, atol=1e-6)
+
+
+def _edge_replay_record(g, err):
+    """The host Meet + ``EdgeSearch`` on a C-MuJoCo bench of timestep 2^-9 s (binary: the
+    float64 host and float32 JAX clocks are exact, no threshold sits on a tick), as
+    ``run_tree`` runs them (Search starts on the tick Meet ends); per tick (obs, command,
+    status) until the search ends, the memory after Meet."""
+    from bttamp.bt import RUNNING
+    from bttamp.manipulation.skills.insertion_control import InsertionPlant
+    from bttamp.manipulation.skills.insertion_edge import EdgeSearch, edge_bounds
+    from bttamp.manipulation.skills.insertion_phases import Meet
+    from bttamp.manipulation.skills.insertion_world import BenchConfig, make_bench
+
+    p = params_from_entry(connector_entry(g), travel=pull_travel(g), bounds=edge_bounds(g))
+    plant = InsertionPlant(make_bench(g, err, BenchConfig(timestep=2.0**-9)),
+                           v_max=(p.phase.speed_limit, 2.0))  # fmt: skip
+    mem = InsertionMemory()
+    meet = Meet(p, mem)
+    meet.start(plant.obs())
+    while True:
+        cmd, st = meet.step(plant.obs())
+        if st != RUNNING:
+            break
+        plant.command = cmd
+        plant.step(5)
+    assert st == SUCCESS
+    mem.attempts = 1
+    meet_mem = (mem.x_meet.copy(), mem.depth_meet)
+    es = EdgeSearch(p, mem, SearchConfig("edge"))
+    es.start(plant.obs())
+    rec = []
+    while st != FAILURE and len(rec) < 2000:
+        o = plant.obs()
+        cmd, st = es.step(o)
+        rec.append((o, np.r_[cmd.x_d, cmd.v_ff, cmd.lam_d, cmd.kp_x, cmd.kp_f], st))
+        if st != RUNNING:
+            break
+        plant.command = cmd
+        plant.step(5)
+    return p, meet_mem, rec, mem
+
+
+def test_edge_search_replays_host_commands():
+    """The JAX edge search (insertion_jax_edge) fed the host ``EdgeSearch``'s observations of a
+    D-Sub trial (meet on the port top, y slide off the edge, lift, straight move, x slide,
+    down, lead-in probes, entry) gives the host's command on every tick and ends on the same
+    tick with SUCCESS, the port located where the host located it (edge law)."""
+    from bttamp.manipulation.skills import insertion_jax_edge as je
+    from bttamp.manipulation.skills.insertion_world import mouth_height
+
+    g = connector_variants("dsub")[0]
+    p, (x_meet, d_meet), rec, hmem = _edge_replay_record(g, np.r_[5e-3, -4e-3, 0, 0, 0, 0.01])
+    assert rec[-1][2] == SUCCESS and np.isfinite(hmem.port_xy).all()
+    pol = ij.InsertionPolicy(search=SearchConfig("edge"), r_max=0.6 * 0.05)
+    c = jnp.asarray(pol.conn(p, mouth_height(g)))
+    L = pol.leaves
+
+    @jax.jit
+    def tick(t, x, lam, depth, mem, E, first):
+        ob = ij._Obs(t, x, lam, depth)
+        E0, m0 = je.edge_start(L, ob, c, mem, E)
+        E, mem = jax.tree.map(lambda a, b: jnp.where(first, a, b), (E0, m0), (E, mem))
+        E, mem, cmd, st = je.edge_step(L, ob, c, mem, E)
+        return E, mem, cmd, st
+
+    mem = ij.MEM.init(ok_t=np.full(len(ij.PHASE_NAMES), np.nan), x_meet=x_meet,
+                      depth_meet=d_meet, attempts=1.0, port_xy=np.full(2, np.nan))  # fmt: skip
+    E = jnp.zeros(je.ES.size)
+    for k, (o, cmd_h, st_h) in enumerate(rec):
+        f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
+        E, mem, cmd, st = tick(f32(o.t), f32(o.x), f32(o.lam), f32(o.depth), mem, E, k == 0)
+        stage = je.STAGES[int(je.ES.get(E, "stage"))]
+        assert int(st) == st_h, (k, o.t, stage, int(st), st_h)
+        np.testing.assert_allclose(np.asarray(cmd[:30]), cmd_h, atol=2e-6,
+                                   err_msg=f"tick {k} t={o.t:.4f} stage {stage}")  # fmt: skip
+    np.testing.assert_allclose(np.asarray(ij.MEM.get(mem, "port_xy")), hmem.port_xy, atol=1e-6)
+
+
+def test_visual_free_benches_same_physics_one_mjx_structure():
+    """Without the visual pins (``make_bench(visual=False)``: inertias kept) the C-MuJoCo bench
+    steps bit for bit as the full one while pressing into a port; the variants of a category
+    then share one MJX structure (``batch_models`` stacks only array fields: the sizes, masses,
+    port pose), while two categories do not (a clear error naming the fields)."""
+    from mujoco import mjx
+
+    from bttamp.manipulation.skills.insertion_jax_plant import batch_models
+    from bttamp.manipulation.skills.insertion_world import make_bench
+
+    err = np.r_[1e-3, 2e-3, 0, 0.01, 0, 0.02]
+    models = []
+    for g in (connector_variants("dsub")[0], connector_variants("dsub")[8]):
+        a, b = make_bench(g, err), make_bench(g, err, visual=False)
+        assert b.model.ngeom < a.model.ngeom
+        for x in (a, b):
+            x.q_ref = x.q0 + np.r_[0.5e-3, 0, -0.008, 0, 0, 0.1]
+            x.step(200)
+        np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
+        np.testing.assert_array_equal(a.data.sensordata, b.data.sensordata)
+        models.append(mjx.put_model(b.model))
+    mxb, axes = batch_models(models)
+    assert axes.geom_size == 0 and axes.body_mass == 0 and axes.actuator_gainprm is None
+    np.testing.assert_array_equal(np.asarray(mxb.geom_size[1]), models[1].geom_size)
+    bnc = mjx.put_model(make_bench(connector_variants("bnc")[0], visual=False).model)
+    with pytest.raises(ValueError, match="geom_type|do not share"):
+        batch_models([models[0], bnc])
