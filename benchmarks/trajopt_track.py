@@ -59,6 +59,14 @@ def main(argv=None) -> dict:
     ap.add_argument("--n", type=int, default=0, help="first n primitives only (0: all)")
     ap.add_argument("--batch", type=int, default=0, help="primitives per vmapped call (0: all)")
     ap.add_argument("--law", default="pd", choices=("pd", "passivity"))
+    ap.add_argument(
+        "--start-phase",
+        type=float,
+        nargs="+",
+        default=[0.5],
+        help="step phase(s) of the swing at the apex start; several: every "
+        "primitive once per value, in one vmapped batch (one compile)",
+    )
     ap.add_argument("--gait-height", action="store_true",
                     help="keep WalkingConfig's hip/CoM heights (default: the primitive's)")  # fmt: skip
     a = ap.parse_args(argv)
@@ -72,25 +80,45 @@ def main(argv=None) -> dict:
     if a.n:
         inputs = {k: v[: a.n] for k, v in inputs.items()}
     k = len(inputs["row"])
+    phases = np.asarray(a.start_phase, float)
+    tiled = {key: np.concatenate([val] * len(phases)) for key, val in inputs.items()}
+    s0 = np.repeat(phases, k)
     t0, c0 = time.perf_counter(), time.process_time()
-    end = tr.track_primitives(inputs, walking=WalkingConfig(law=a.law), batch=a.batch,
-                              match_height=not a.gait_height)  # fmt: skip
+    end = tr.track_primitives(tiled, walking=WalkingConfig(law=a.law), batch=a.batch,
+                              match_height=not a.gait_height, start_phase=s0)  # fmt: skip
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    v = tr.track_verdict(end, inputs)
     out = pathlib.Path(os.environ.get("OUT") or ROOT / "results" / "gait_library_track")
     out.mkdir(parents=True, exist_ok=True)
-    np.savez(out / "track_results.npz", row=inputs["row"], **v,
-             **{f"end_{key}": val for key, val in end.items()})  # fmt: skip
-    reasons = {r: int((v["reason"] == r).sum()) for r in np.unique(v["reason"]) if r}
-    metrics = {
-        "primitives": k, "tracked": int(v["tracked"].sum()), "failed_by_reason": reasons,
-        "foot_err_median_m": float(np.median(v["foot_err"])),
-        "pos_err_abs_median_m": np.median(np.abs(v["pos_err"]), axis=0).tolist(),
-        "vel_err_abs_median_mps": np.median(np.abs(v["vel_err"]), axis=0).tolist(),
-        "wall_s": wall, "cpu_s": cpu, "law": a.law, "batch": a.batch or k,
+    metrics = {"primitives": k, "start_phases": phases.tolist(), "by_start_phase": {}}
+    for j, ph in enumerate(phases):
+        sl = slice(j * k, (j + 1) * k)
+        e = {key: val[sl] for key, val in end.items()}
+        v = tr.track_verdict(e, inputs)  # at the tracked step's apex (T1 after touch-down)
+        vt = tr.track_verdict({key[2:]: val for key, val in e.items() if key[:2] == "t_"},
+                              inputs)  # at the primitive's end time T0 + T1  # fmt: skip
+        if j == 0:  # the first phase is the result that the experiment merges
+            np.savez(out / "track_results.npz", row=inputs["row"], **v,
+                     **{f"end_{key}": val for key, val in e.items()},
+                     **{f"inputs_{key}": val for key, val in inputs.items()})  # fmt: skip
+        reasons = {r: int((v["reason"] == r).sum()) for r in np.unique(v["reason"]) if r}
+        td = np.isfinite(e["td_time"])
+        metrics["by_start_phase"][f"{ph:g}"] = {
+            "tracked": int(v["tracked"].sum()), "failed_by_reason": reasons,
+            "tracked_at_end_time": int(vt["tracked"].sum()),
+            "foot_err_median_m": float(np.nanmedian(v["foot_err"])),
+            "pos_err_abs_median_m": np.nanmedian(np.abs(v["pos_err"]), axis=0).tolist(),
+            "vel_err_abs_median_mps": np.nanmedian(np.abs(v["vel_err"]), axis=0).tolist(),
+            "td_time_err_median_s": float(np.nanmedian(e["td_time"] - inputs["durations"][:, 0]))
+            if td.any() else None,
+            "td_com_vel_err_median_mps": np.nanmedian(
+                e["td_com_vel"][:, :2] - inputs["td_com_vel"][:, :2], axis=0).tolist()
+            if "td_com_vel" in inputs and td.any() else None,
+        }  # fmt: skip
+    metrics.update({
+        "wall_s": wall, "cpu_s": cpu, "law": a.law, "batch": a.batch or len(s0),
         "match_height": not a.gait_height,
         "device": str(jax.devices()[0]), "inputs": str(a.inputs),
-    }  # fmt: skip
+    })  # fmt: skip
     (out / "track_metrics.json").write_text(json.dumps(metrics, indent=1))
     print(json.dumps(metrics, indent=1))
     return metrics

@@ -210,23 +210,37 @@ def tracking_inputs(lib, keep: np.ndarray, full: mujoco.MjModel, to_joints) -> d
     Returns ``{"row": (k,) library rows, "qpos": (k, nq), "qvel": (k, nv), "stance": (k,) 0/1,
     "target": (k, 3) m world landing capsule centre, "durations": (k, 2) s, "end_pos": (k, 2)
     m CoM rel. new stance foot centre, "end_vel": (k, 2) m/s, "start_foot": (k, 3) m swing foot
-    capsule centre at the start}`` (numpy arrays, savable with ``np.savez``).
+    capsule centre at the start, "td_com" / "td_com_vel": (k, 3) the primitive's CoM at the
+    touch-down (pre-impact), "end_com" / "end_com_vel" / "end_swing_foot": (k, 3) at its end
+    apex (world, m, m/s)}`` (numpy arrays, savable with ``np.savez``).
     """
     rows = np.flatnonzero(np.asarray(keep, bool))
     d = mujoco.MjData(full)
-    out = {k: [] for k in ("qpos", "qvel", "target", "start_foot")}
+    keys = ("qpos", "qvel", "target", "start_foot", "td_com", "td_com_vel", "end_com",
+            "end_com_vel", "end_swing_foot")  # fmt: skip
+    out = {k: [] for k in keys}
+
+    def at(i, j, col):  # full-model state at stage point col of domain j; CoM pos, vel
+        qpos, qvel = to_full_state(full, to_joints, lib.q[i, j, :, col], lib.v[i, j, :, col])
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        mujoco.mj_forward(full, d)
+        mujoco.mj_subtreeVel(full, d)
+        return qpos, qvel, d.subtree_com[0].copy(), d.subtree_linvel[0].copy()
+
     for i in rows:
-        qpos, qvel = to_full_state(full, to_joints, lib.q[i, 0, :, 0], lib.v[i, 0, :, 0])
+        swing = LEGS[1 - int(lib.stance[i])]
+        qpos, qvel, _, _ = at(i, 0, 0)
         out["qpos"].append(qpos)
         out["qvel"].append(qvel)
-        swing = LEGS[1 - int(lib.stance[i])]
-        d.qpos[:] = qpos
-        mujoco.mj_kinematics(full, d)
         out["start_foot"].append(_foot_centre(full, d, swing))
-        land, _ = to_full_state(full, to_joints, lib.q[i, 0, :, -1], lib.v[i, 0, :, -1])
-        d.qpos[:] = land
-        mujoco.mj_kinematics(full, d)
+        _, _, com, comv = at(i, 0, -1)
         out["target"].append(_foot_centre(full, d, swing))
+        out["td_com"].append(com)
+        out["td_com_vel"].append(comv)
+        _, _, com, comv = at(i, 1, -1)
+        out["end_com"].append(com)
+        out["end_com_vel"].append(comv)
+        out["end_swing_foot"].append(_foot_centre(full, d, LEGS[int(lib.stance[i])]))
     res = {k: np.array(v, float).reshape(len(rows), -1) for k, v in out.items()}
     res.update(
         row=rows, stance=np.asarray(lib.stance)[rows].astype(np.int32),
@@ -276,18 +290,32 @@ def track_verdict(end: dict, inputs: dict, config: TrackConfig | None = None) ->
 
 # ------------------------------------------------------------------ MJX stage
 def track_primitives(
-    inputs: dict, env=None, walking=None, batch: int = 0, match_height: bool = True
-) -> dict:
+    inputs: dict, env=None, walking=None, batch: int = 0, match_height: bool = True,
+    start_phase=0.5,
+) -> dict:  # fmt: skip
     """Tracks every primitive of ``inputs`` in batched MJX; returns the ``end`` dict of
-    ``track_verdict`` (numpy, leading axis k; ``td_pos`` is the *first* touch-down point, NaN
-    if none) plus ``time`` (k,) s of each end record and ``last_td`` (k, 3) m, the latest.
+    ``track_verdict`` (numpy, leading axis k) at the tracked step's apex, plus the same
+    records at the primitive's end time T0 + T1 under ``t_`` keys.
+
+    Records (each a dict of ``track_verdict``'s keys plus ``time`` s, ``last_td`` (k, 3) m the
+    latest touch-down point, ``pitch`` rad pelvis pitch, ``td_time`` s of the first touch-down,
+    ``td_com`` / ``td_com_vel`` the CoM there, NaN before it):
+      - apex (unprefixed keys): the first tick T1 after the first touch-down (the new step's
+        phase 0.5: the controller's own apex, whatever its touch-down timing);
+      - fixed time (``t_`` keys): the primitive's end time T0 + T1.
+
+    Start (``start_phase`` s0, scalar or (k,); module docstring): the swing foot w is at step
+    phase s0 of a step of duration T0 / (1 - s0), so the planned touch-down is T0 later; the
+    swing curve's lift-off point and clearance are the ones that put its reference
+    (``bttamp.control.swing_reference``) at the primitive's apex swing-foot point at s0. With
+    s0 = 0 (session 3) the swing starts afresh from the apex foot point with the gait's
+    clearance, at zero reference velocity.
 
     Two controllers of ``bttamp.control.make_walking_controller`` share the state: until the
-    first touch-down, one with its footstep frozen (``freeze_phase = 0``) whose target and
-    first-step duration are the primitive's (swing foot w to the foot placement in T0); after
-    it, the unmodified one (ALIP footstep for the next swing of s, commanded the end
-    keyframe's velocity). Both use ``step_period = 2 T1``: domain 2 ends at the apex, about
-    half of the next step, so s is mid-swing at the end time T0 + T1.
+    first touch-down, one with its footstep frozen (``freeze_phase = 0``) whose target is the
+    primitive's; after it, the unmodified one (ALIP footstep for the next swing of s,
+    commanded the end keyframe's velocity), of period 2 T1: domain 2 ends at the apex,
+    half of the next step.
 
     Args:
       inputs: ``tracking_inputs`` (e.g. loaded from its npz).
@@ -298,6 +326,7 @@ def track_primitives(
         its start (stance hip and CoM above the stance foot) instead of the walking gait's
         0.87 / 0.85 m (the TO apex keeps the CoM at 0.89 m: crouching to 0.87 m hip height
         would turn height into forward speed).
+      start_phase: s0 in [0, 0.9].
     """
     import jax
     import jax.numpy as jnp
@@ -308,6 +337,7 @@ def track_primitives(
         WalkingConfig,
         cassie_kinematics,
         make_walking_controller,
+        swing_reference,
     )
     from bttamp.sim.cassie import CassieEnv
 
@@ -316,64 +346,95 @@ def track_primitives(
     dt = env.dt
     k = len(inputs["row"])
     T = np.asarray(inputs["durations"], float)
-    n_ticks = int(np.ceil(T.sum(axis=1).max() / dt)) + 1
+    s0 = np.broadcast_to(np.asarray(start_phase, float), (k,)).copy()
+    if np.any((s0 < 0) | (s0 > 0.9)):
+        raise ValueError(f"track_primitives: start_phase must be in [0, 0.9], got {start_phase}")
+    # latest end: touch-down at max_phase at the latest, then T1 to the apex
+    late = (base.max_phase - s0) / (1 - s0) * T[:, 0] + T[:, 1]
+    n_ticks = int(np.ceil(max(late.max(), T.sum(axis=1).max()) / dt)) + 2
     end_tick = np.round(T.sum(axis=1) / dt).astype(np.int32)
     state0 = env.reset(jax.random.PRNGKey(0))
     idx = make_walking_controller(env.mj_model, env.sys, base, dt).indices
+    scale = base.swing_phase_scale
+    zero3 = jnp.zeros(3)
 
-    def one(qpos, qvel, stance, target, durations, end_vel, end_tick):
+    def one(qpos, qvel, stance, target, durations, end_vel, end_tick, s0):
         data = mjx.forward(env.sys, state0.pipeline_state.data.replace(qpos=qpos, qvel=qvel))
         kin = cassie_kinematics(idx, data)
         foot_z = kin.foot_pos[stance, 2]
+        foot = kin.foot_pos[1 - stance]
+        # swing curve through the apex foot point at phase s0: pos = a + b (target - a) + h c
+        c = s0 * scale
+        b = swing_reference(zero3, jnp.ones(3), c, 1.0, 0.0, 0.0).pos[0]
+        h = swing_reference(zero3, zero3, c, 1.0, 1.0, 0.0).pos[2]
+        lift_xy = (foot[:2] - b * target[:2]) / (1.0 - b)
+        mid = s0 > 0
+        clear = jnp.where(mid, (foot[2] - target[2]) / jnp.maximum(h, 1e-6), base.swing_clearance)
+        lift = jnp.where(mid, jnp.concatenate([lift_xy, target[2:]]), foot)
+        duration = durations[0] / (1.0 - s0)
         cfg = dataclasses.replace(
             base,
             step_period=2.0 * durations[1],
             step_period_slope=0.0,  # T is the primitive's, not speed-scheduled
             hip_height=kin.hip_pos[stance, 2] - foot_z if match_height else base.hip_height,
             com_height=kin.com[2] - foot_z if match_height else base.com_height,
+            swing_clearance=clear,
         )
         follow = make_walking_controller(
             env.mj_model, env.sys, dataclasses.replace(cfg, freeze_phase=0.0), dt
         )
         free = make_walking_controller(env.mj_model, env.sys, cfg, dt)
         sim = state0.pipeline_state.replace(data=data)
-        ws = follow.init(data, 0)._replace(stance=stance, duration=durations[0], target=target)
-        ws = ws._replace(swing_start=kin.foot_pos[1 - stance])
+        ws = follow.init(data, 0)._replace(
+            stance=stance, duration=duration, t_step=s0 * duration, target=target,
+            swing_start=lift,
+        )  # fmt: skip
         cmd = WalkCommand(velocity=end_vel.astype(jnp.float32), heading=jnp.zeros(()))
         st = state0.replace(pipeline_state=sim)
+        nan3 = jnp.full(3, jnp.nan, jnp.float32)
 
-        def record(st, ws, first_td):
+        def record(st, ws, td):
             d = st.pipeline_state.data
             kin = cassie_kinematics(idx, d)
+            w, x, y, z = d.qpos[3], d.qpos[4], d.qpos[5], d.qpos[6]
+            pitch = jnp.arcsin(jnp.clip(2.0 * (w * y - z * x), -1.0, 1.0))
             return dict(
                 fallen=st.pipeline_state.health.fallen, ok=~st.pipeline_state.health.frozen,
-                step_count=ws.step_count, stance=ws.stance, td_pos=first_td, com=kin.com,
+                step_count=ws.step_count, stance=ws.stance, td_pos=td["pos"], com=kin.com,
                 com_vel=kin.com_vel, stance_foot=kin.foot_pos[ws.stance],
-                time=st.pipeline_state.time, last_td=ws.td_pos,
+                time=st.pipeline_state.time, last_td=ws.td_pos, pitch=pitch,
+                td_time=td["time"], td_com=td["com"], td_com_vel=td["com_vel"],
             )  # fmt: skip
 
         def tick(carry, t):
-            st, ws, first_td, rec = carry
+            st, ws, td, rec, rec_t, taken = carry
             d = st.pipeline_state.data
             u1, ws1 = follow.step(ws, d, cmd)
             u2, ws2 = free.step(ws, d, cmd)
             before = ws.step_count == 0
             u = jnp.where(before, u1, u2)
             ws = jax.tree.map(lambda a, b: jnp.where(before, a, b), ws1, ws2)
-            first_td = jnp.where(before & (ws.step_count == 1), ws.td_pos, first_td)
+            kin = cassie_kinematics(idx, d)
+            first = before & (ws.step_count == 1)
+            now_td = dict(pos=ws.td_pos, time=st.pipeline_state.time, com=kin.com,
+                          com_vel=kin.com_vel)  # fmt: skip
+            td = jax.tree.map(lambda a, b: jnp.where(first, a, b), now_td, td)
             st = env.step(st, u)
-            now = record(st, ws, first_td)
-            rec = jax.tree.map(lambda a, b: jnp.where(t + 1 == end_tick, a, b), now, rec)
-            return (st, ws, first_td, rec), None
+            now = record(st, ws, td)
+            rec_t = jax.tree.map(lambda a, b: jnp.where(t + 1 == end_tick, a, b), now, rec_t)
+            apex = (ws.step_count == 1) & (ws.t_step >= durations[1] - 0.5 * dt) & ~taken
+            rec = jax.tree.map(lambda a, b: jnp.where(apex, a, b), now, rec)
+            return (st, ws, td, rec, rec_t, taken | apex), None
 
-        nan3 = jnp.full(3, jnp.nan, jnp.float32)
-        rec0 = record(st, ws, nan3)
-        (_, _, first_td, rec), _ = jax.lax.scan(tick, (st, ws, nan3, rec0), jnp.arange(n_ticks))
-        return rec
+        td0 = dict(pos=nan3, time=jnp.full((), jnp.nan, jnp.float32), com=nan3, com_vel=nan3)
+        rec0 = record(st, ws, td0)
+        carry = (st, ws, td0, rec0, rec0, jnp.zeros((), bool))
+        (_, _, _, rec, rec_t, _), _ = jax.lax.scan(tick, carry, jnp.arange(n_ticks))
+        return rec, rec_t
 
     run = jax.jit(jax.vmap(one))
     args = (inputs["qpos"], inputs["qvel"], inputs["stance"], inputs["target"], T,
-            inputs["end_vel"], end_tick)  # fmt: skip
+            inputs["end_vel"], end_tick, s0)  # fmt: skip
     args = [jnp.asarray(a, jnp.int32 if np.asarray(a).dtype.kind == "i" else jnp.float32)
             for a in args]  # fmt: skip
     size = k if batch <= 0 else batch
@@ -383,5 +444,8 @@ def track_primitives(
         n = sl[0].shape[0]
         if n < size:  # pad the last batch (one compile)
             sl = [jnp.concatenate([a, jnp.repeat(a[-1:], size - n, 0)]) for a in sl]
-        parts.append(jax.tree.map(lambda x, n=n: np.asarray(x)[:n], run(*sl)))
+        rec, rec_t = run(*sl)
+        out = {key: np.asarray(v)[:n] for key, v in rec.items()}
+        out.update({f"t_{key}": np.asarray(v)[:n] for key, v in rec_t.items()})
+        parts.append(out)
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
