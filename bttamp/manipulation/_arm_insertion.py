@@ -36,7 +36,15 @@ from bttamp.manipulation._trajectory import so3_log
 from bttamp.manipulation._world import Motion
 from bttamp.sim import arm_connectors as ac
 
-__all__ = ["ARM_LOCKS", "ArmInsertionMotion", "ArmInsertionPlant", "HeldPlug", "tip_wrench"]
+__all__ = [
+    "ARM_LOCKS",
+    "ArmInsertionMotion",
+    "ArmInsertionPlant",
+    "HeldPlug",
+    "grasp_slip",
+    "reseat_on_arm",
+    "tip_wrench",
+]
 
 ARM_LOCKS = ("none",)
 # m: the 2F-85's pads swing 8.6 mm below the pinch point as they close and reach 18 mm below
@@ -52,18 +60,39 @@ HOLD_ROTATION = True
 # plug tip held in the port (pad and servo compliance; the bench's rigid hand moves < 0.2 mm),
 # so the travel that means "beside the port" is raised from 0.6 to 1.2 mm (free, the probe
 # moves k_f f t = 0.002 x 4 x 0.2 = 1.6 mm).
-ARM_PHASE = {"probe_travel": 1.2e-3}
+ARM_PHASE = {"probe_travel": 2.0e-3, "probe_time": 0.5}
 TAU_FILTER = 0.05  # s, F/T low-pass on the arm (the bench: 5 ms)
 _Z6 = np.zeros(6)
 _DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z down the plug's -z, fingers closing along plug y
 
 
+# Re-grasp thresholds: a plug pressed on a jam slides up the pads (measured: 0.15 mm per
+# 15-20 N press, 5 mm over a failed attempt's jams); with the pads 4 mm above the mouth of a
+# seated D-Sub at the nominal grasp, a plug slid 4 mm or more cannot be seated (the pads meet
+# the port top: every later attempt "missed the port"). Past RESEAT_SLIP m of tip offset or
+# RESEAT_TILT rad of tilt from the nominal grasp (measured: 0.43 mm after a clean grasp, the
+# pads settle the plug), ``reseat_on_arm`` takes it again.
+RESEAT_SLIP = 1.5e-3
+RESEAT_TILT = 0.01
+
+
 class HeldPlug:
     """A plug in the fingers. category; body: plug body name; T_tip: (4, 4) plug-tip frame in
-    the TCP frame, measured when the fingers closed."""
+    the TCP frame, measured when the fingers closed (re-measured before each insert attempt);
+    T_grasp: (4, 4) the same for the nominal grasp (``GRASP_RISE`` above the handle centre,
+    ``unplug_on_arm`` sets it); home: the port body
+    it was taken from (where ``reseat_on_arm`` puts it back)."""
 
-    def __init__(self, category: str, body: str, T_tip: np.ndarray):
+    def __init__(self, category: str, body: str, T_tip: np.ndarray, home: str | None = None):
         self.category, self.body, self.T_tip = category, body, np.asarray(T_tip, float)
+        self.T_grasp, self.home = self.T_tip.copy(), home
+
+    def slip(self, T_tip: np.ndarray) -> tuple[float, float]:
+        """(m, rad): offset of the tip and tilt of its axis between ``T_tip`` (a measurement)
+        and the nominal grasp."""
+        T_tip = np.asarray(T_tip, float)
+        c = float(np.clip(self.T_grasp[:3, 2] @ T_tip[:3, 2], -1.0, 1.0))
+        return float(np.linalg.norm(T_tip[:3, 3] - self.T_grasp[:3, 3])), float(np.arccos(c))
 
 
 def tip_wrench(world, T_hole: np.ndarray, p_tip: np.ndarray) -> np.ndarray:
@@ -162,12 +191,12 @@ class ArmInsertionPlant:
         return Obs(self.world.time, x, self.motion.lam.copy(), self.mouth - float(x[2]))
 
 
-def grasp_pose(world, body: str) -> np.ndarray:
-    """(4, 4) TCP pose grasping plug ``body`` by its handle, ``GRASP_RISE`` above the handle's
+def grasp_pose(world, body: str, rise: float = GRASP_RISE) -> np.ndarray:
+    """(4, 4) TCP pose grasping plug ``body`` by its handle, ``rise`` m above the handle's
     centre (the ``_grasp`` site)."""
     s = world.model.site(body + "_grasp").id
     T = se3(world.data.site_xpos[s].copy(), world.data.site_xmat[s].reshape(3, 3).copy())
-    return T @ se3([0, 0, GRASP_RISE], _DOWN)
+    return T @ se3([0, 0, rise], _DOWN)
 
 
 def tip_pose(world, body: str) -> np.ndarray:
@@ -214,9 +243,26 @@ def _params(g):
     return params_from_entry(connector_entry(g), ARM_PHASE, travel=pull_travel(g))
 
 
-def unplug_on_arm(skill, g: ac.ConnectorGeometry, body: str, hover: float, timeout=30.0):
-    """Generator (a skill's body): grasp plug ``body`` in its port by the handle, Unlock and
-    Extract it with the phases on the arm, lift it ``hover`` m; leaves ``world.held`` set.
+def _home_port(world, body: str) -> str | None:
+    """The port body plug ``body`` sits in now (its tip within 5 mm of a port's seated pose),
+    or None."""
+    p = world.data.xpos[world.model.body(body).id]
+    best, name = 5e-3, None
+    for b in range(world.model.nbody):
+        n = world.model.body(b).name
+        if n.startswith(("park_", "port_")):
+            d = float(np.linalg.norm(world.data.xpos[b][:2] - p[:2]))
+            if d < best:
+                best, name = d, n
+    return name
+
+
+def unplug_on_arm(skill, g: ac.ConnectorGeometry, body: str, hover: float, timeout=30.0,
+                  home: str | None = None, rise: float = GRASP_RISE):  # fmt: skip
+    """Generator (a skill's body): grasp plug ``body`` in its port by the handle (``rise`` m
+    above the handle's centre; the nominal grasp, ``HeldPlug.T_grasp``, is at ``GRASP_RISE``),
+    Unlock and Extract it with the phases on the arm, lift it ``hover`` m; leaves
+    ``world.held`` set (``home``: the port it came from, default the one it sits in).
 
     The hole frame is where the robot holds the plug: the tip (from the grasp) shifted back
     by the seated offset - the fingers locate the plug, no port estimate is needed."""
@@ -228,13 +274,16 @@ def unplug_on_arm(skill, g: ac.ConnectorGeometry, body: str, hover: float, timeo
     check_lock(g)
     if getattr(w, "held", None) is not None:
         raise SkillError(f"cannot unplug {body}: {w.held.body} is in the fingers")
-    T = grasp_pose(w, body)
+    T = grasp_pose(w, body, rise)
+    T_nominal = np.linalg.inv(grasp_pose(w, body)) @ tip_pose(w, body)
     up = se3([0, 0, hover], np.eye(3))
     yield from gripper(skill, "open")
     yield from skill.move(up @ T, allow=(body,))
     yield from skill.move(T, v=0.05, allow=(body,))
     yield from gripper(skill, "close")
-    plug = HeldPlug(g.category, body, np.linalg.inv(w.tcp_pose()) @ tip_pose(w, body))
+    home = home if home is not None else _home_port(w, body)
+    plug = HeldPlug(g.category, body, np.linalg.inv(w.tcp_pose()) @ tip_pose(w, body), home)
+    plug.T_grasp = T_nominal
     w.held, w.payload = plug, (body,)
     T_tip = w.tcp_pose() @ plug.T_tip
     T_hole = T_tip @ se3([0, 0, -ac.insert_offset(g)], np.eye(3))
@@ -294,6 +343,59 @@ def insert_on_arm(skill, g: ac.ConnectorGeometry, port_body: str, error, hover: 
     w.held, w.payload = None, ()
     yield from skill.move(up @ w.tcp_pose(commanded=True), v=0.05, allow=(plug.body,))
     return mem
+
+
+def grasp_slip(world) -> tuple[float, float]:
+    """(m, rad) of the held plug's slip in the fingers (``HeldPlug.slip``), measured in hand
+    now (the sim state stands in for the wrist camera's keypoints, as for every pose here)."""
+    plug = world.held
+    return plug.slip(np.linalg.inv(world.tcp_pose()) @ tip_pose(world, plug.body))
+
+
+def reseat_on_arm(skill, g: ac.ConnectorGeometry, hover: float, timeout=60.0):
+    """Generator: the re-grasp. When the held plug has slid or tilted in the fingers past
+    ``RESEAT_SLIP`` / ``RESEAT_TILT`` (``grasp_slip``), put it back into the port it was taken
+    from (its ``home``: a surveyed fixture, so the estimate error is 0) with the insertion
+    phases, let go, and take it again by the handle (``unplug_on_arm``: grasp, Unlock/Extract,
+    lift). Returns (slip m, tilt rad, re-grasped) through ``StopIteration.value``.
+
+    The plug need not seat fully in its home port: it only has to stand in it while the fingers
+    open and close again on the handle at the nominal height."""
+    w = skill.world
+    plug = w.held
+    slip, tilt = grasp_slip(w)
+    if slip <= RESEAT_SLIP and tilt <= RESEAT_TILT:
+        return slip, tilt, False
+    if plug.home is None:
+        raise SkillError(f"{plug.body} slid {slip * 1e3:.1f} mm in the fingers and has no "
+                         "home port to be re-grasped in")  # fmt: skip
+    w.note("reseat", f"{plug.body} slid {slip * 1e3:.1f} mm / tilted {tilt * 1e3:.0f} mrad in "
+           f"the fingers: back into {plug.home} and grasped again")  # fmt: skip
+    home = plug.home
+    try:
+        yield from insert_on_arm(skill, g, home, np.zeros(6), hover, timeout)
+    except SkillError as e:  # standing in the lead-in is enough if the fingers can let go
+        if not _stands_in(w, plug.body, home, g):
+            raise SkillError(f"re-grasp of {plug.body}: {e}") from e
+        from bttamp.manipulation._skills import gripper
+
+        yield from gripper(skill, "open")
+        w.held, w.payload = None, ()
+        yield from skill.move(se3([0, 0, hover], np.eye(3)) @ w.tcp_pose(commanded=True),
+                              v=0.05, allow=(plug.body,))  # fmt: skip
+    yield from unplug_on_arm(skill, g, plug.body, hover, home=home)
+    return slip, tilt, True
+
+
+def _stands_in(world, body: str, port: str, g) -> bool:
+    """The plug's tip is inside ``port``'s mouth (within the clearance plus 1 mm sideways and
+    at least 1 mm deep): it stands there when let go."""
+    from bttamp.manipulation.skills.insertion_world import mouth_height
+
+    b = world.model.body(port).id
+    T = se3(world.data.xpos[b].copy(), world.data.xmat[b].reshape(3, 3).copy())
+    x = np.linalg.inv(T) @ np.r_[tip_pose(world, body)[:3, 3], 1.0]
+    return bool(np.linalg.norm(x[:2]) < g.clearance + 1e-3 and x[2] < mouth_height(g) - 1e-3)
 
 
 def set_connector_friction(world, friction: float = 0.3) -> None:

@@ -15,6 +15,7 @@ as ``world.bench``.
 | ``DetectObject`` | perception of an object (pose into the frame store) or a port (new port-pose estimate) | unknown name |
 | ``PickObject`` | the 2F-85 on the object's grasp site, close, lift | empty grasp, collision |
 | ``PlaceObject`` | carry so that the object lands on a location (grasp offset measured), open, up | collision |
+| ``ReseatConnector`` | (arm) the held plug slid/tilted in the fingers past ``_arm_insertion.RESEAT_SLIP``/``RESEAT_TILT``: back into its storage port, let go, grasp it again; else nothing | the re-insertion into storage failed |
 | ``UnplugConnector`` / ``InsertConnector`` | ``world.plugging == "arm"`` (locks "none"): grasp, Unlock/Extract, carry, Meet/Search/Embed on the arm (``_arm_insertion``); else the bench (below) | the phases failed; a seized plug (``inject_fault``) |
 
 **On the arm** (``world.plugging = "arm"``, D-Sub, IEC, HDMI): the 2F-85 grasps the plug by
@@ -459,7 +460,8 @@ class _Connector(_Task):
                 yield from self.wait(2.0)
                 raise SkillError(f"unplug of {self.get('object')} at {port}: the plug is "
                                  "seized (extraction stalled at the force limit)")  # fmt: skip
-            yield from ai.unplug_on_arm(self, g, f"plug_{cat}", hover)
+            rise = self.get("grasp_rise")
+            yield from ai.unplug_on_arm(self, g, f"plug_{cat}", hover, rise=rise)
             w.bench.runs.append(("unplug-arm", port, True, w.time - t0))
             return
         err = w.bench.errors.get(port)
@@ -483,6 +485,8 @@ class UnplugConnector(_Connector):
     NAME = "UnplugConnector"
     DESCRIPTION = "unplug a connector from a port (insertion bench for the contact phase)"
     KIND = "unplug"
+    PORTS = (*_Connector.PORTS,
+             _I("grasp_rise", _F, ai.GRASP_RISE, "m, arm grasp height above the handle centre"))  # fmt: skip
 
 
 @register
@@ -490,6 +494,28 @@ class InsertConnector(_Connector):
     NAME = "InsertConnector"
     DESCRIPTION = "insert the held connector into a port (insertion bench for the contact phase)"
     KIND = "insert"
+
+
+@register
+class ReseatConnector(_Task):
+    NAME = "ReseatConnector"
+    DESCRIPTION = "re-grasp the held connector if it slid in the fingers (back into its home port)"
+    PORTS = (_I("object", _S, None, "KB connector"),
+             _I("hover", _F, 0.05, "m above the port the gripper waits"))  # fmt: skip
+
+    def run(self):
+        w, b = self.world, _binding(self)
+        cat = b.lookup("connectors", self.get("object"))
+        plug = getattr(w, "held", None)
+        if plug is None or plug.category != cat:  # bench plugging: nothing in the fingers
+            return
+        g = w.scene.cfg.geometries()[cat]
+        slip, tilt, again = yield from ai.reseat_on_arm(self, g, self.get("hover"))
+        msg = f"grasp slip {slip * 1e3:.2f} mm, tilt {tilt * 1e3:.1f} mrad"
+        if again:
+            s2, t2 = ai.grasp_slip(w)
+            msg += f": re-grasped, now {s2 * 1e3:.2f} mm, {t2 * 1e3:.1f} mrad"
+        w.note(self.node.path, msg)
 
 
 def seat_plug(world, category: str, port_body: str) -> None:

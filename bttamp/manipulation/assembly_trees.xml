@@ -6,7 +6,8 @@
      _assembly.py. Sequence/Fallback are BehaviorTree.CPP's memory versions. Recoveries in the
      trees: a tool that does not seat re-locates the rack from its fiducial and tries again; a
      nut drive that fails (a dropped nut) runs again and fetches the loose nut; an insertion
-     that fails re-perceives the port and inserts again. -->
+     that fails re-grasps the plug if it slid in the fingers (back into its storage port and out
+     again), re-perceives the port and inserts again. -->
 <root BTCPP_format="4">
   <!-- Init: (?r) -->
   <BehaviorTree ID="init_robot">
@@ -90,6 +91,7 @@
       <Fallback>
         <InsertConnector object="{arg2}" port="{arg3}"/>
         <Sequence>
+          <ReseatConnector object="{arg2}"/>
           <DetectObject object="{arg3}"/>
           <InsertConnector object="{arg2}" port="{arg3}"/>
         </Sequence>

@@ -1,5 +1,8 @@
 """The §5.6.1 task on the physical world: the module's output check, the connector bridge, and
-an executor run of the attach tree recovering from a moved tool rack (C MuJoCo)."""
+an executor run of the attach tree recovering from a moved tool rack and replanning after a
+lock fault, and an arm insertion with a re-grasp (C MuJoCo)."""
+
+import re
 
 import numpy as np
 import pytest
@@ -79,48 +82,42 @@ def _run_attach_plan(w, max_replans: int):
     return ex.run(plan), store
 
 
-def test_executor_attach_tree_relocates_a_moved_rack_and_takes_the_driver(kin):
-    """A two-action plan on the world: the rack is moved after the survey, so the first attach
-    does not seat; the tree's fallback re-measures the rack and the retry locks the driver."""
+def test_attach_tree_relocates_a_moved_rack_and_a_lock_fault_makes_the_executor_replan(kin):
+    """A two-action plan on the world with two faults. The rack is moved after the survey and
+    the quick changer fails to lock twice (``inject_fault``): the attach fails, the tree's
+    fallback re-measures the rack from its fiducial (the frame store gets the moved pose), the
+    retry fails to lock again; the executor halts, records why and replans from the current
+    knowledge base (init done, attach undone), and the new plan's attach seats at the
+    re-measured rack and locks the driver: one replan. (Without the re-measured frame it
+    would not seat: "driver not seated: 15.6 mm off" in the task runs.)"""
     w = _world(kin, ())
-    shift = np.array([0.012, -0.01, 0.0])
-    asm.move_rack(w, shift)
-    result, store = _run_attach_plan(w, max_replans=0)
-    assert result.success, result.message
-    assert mech.tool_in_hand(w.scene, w.data) == K.DRIVER
-    reasons = [what for _, who, what in w.log if "AttachTool" in who and "FAILURE" in what]
-    assert len(reasons) == 1, w.log  # the first attempt failed, the BT recovered
-    moved = w.frames.world("rack")[:3, 3] - asm._body_T(w, K.RACK)[:3, 3]
-    np.testing.assert_allclose(moved, 0, atol=1e-6)  # the frame store has the moved rack
-    assert result.counters.behaviors == 2 and result.counters.replans == 0
-    assert result.counters.actions >= 6  # JointMove, ZeroFT, JointMove, Attach x2, Locate, ZeroFT
-    assert store.holds("attached", ("ur10e", "nut_driver"))
-
-
-def test_a_fault_that_outlasts_the_attach_tree_makes_the_executor_replan(kin):
-    """The quick changer fails to lock twice (``inject_fault``): both of the attach tree's
-    attempts fail, the executor halts, records why, replans from the current knowledge base
-    (init done, attach undone) and the new plan's attach locks the driver: one replan."""
-    w = _world(kin, ())
+    asm.move_rack(w, np.array([0.012, -0.01, 0.0]))
     asm.inject_fault(w, "lock", K.DRIVER, 2)
     result, store = _run_attach_plan(w, max_replans=1)
     assert result.success, result.message
+    assert mech.tool_in_hand(w.scene, w.data) == K.DRIVER
+    fails = [what for _, who, what in w.log if "AttachTool" in who and "FAILURE" in what]
+    assert len(fails) == 2 and all("did not lock" in f for f in fails), w.log
+    moved = w.frames.world("rack")[:3, 3] - asm._body_T(w, K.RACK)[:3, 3]
+    np.testing.assert_allclose(moved, 0, atol=1e-6)  # the frame store has the moved rack
     assert result.counters.replans == 1 and len(result.plans) == 2
     (failure,) = result.failures
     assert failure.item.action == "attach_end_effector" and "AttachTool" in failure.reason
-    locks = [what for _, who, what in w.log if "AttachTool" in who and "did not lock" in what]
-    assert len(locks) == 2, w.log
     assert [i.action for i in result.plans[1].items] == ["attach_end_effector"]
-    assert mech.tool_in_hand(w.scene, w.data) == K.DRIVER
+    assert result.counters.behaviors == 3
+    assert store.holds("attached", ("ur10e", "nut_driver"))
 
 
-def test_arm_unplugs_carries_and_inserts_an_iec_plug_with_the_insertion_phases(kin):
-    """plugging 'arm': the 2F-85 grasps the IEC plug in its storage port, the Unlock/Extract
-    phases pull it out on the arm's compliance controller, the fingers carry it and the
-    Meet/Search/Embed phases insert it into the module port under a 1 mm port-estimate error.
-    The check is the plug's own pose in the world (the sim state, not the phases' estimate):
-    out of storage, then within 1 mm of its seated pose after the fingers let go; the module
-    output check passes for the port."""
+def test_arm_unplugs_regrasps_and_inserts_an_iec_plug_with_the_insertion_phases(kin):
+    """plugging 'arm': the 2F-85 grasps the IEC plug in its storage port 3 mm above the
+    nominal grasp height (a grasp that slid), the Unlock/Extract phases pull it out on the
+    arm's compliance controller; ReseatConnector measures the 3 mm in hand, puts the plug back
+    into storage with the insertion phases, lets go and grasps it again at the nominal height;
+    the fingers carry it and the Meet/Search/Embed phases insert it into the module port under
+    a 1 mm port-estimate error. The checks are the plug's own pose in the world (the sim state,
+    not the phases' estimate): held within 1 mm of the nominal grasp after the re-grasp, out of
+    storage, then within 1 mm of its seated pose after the fingers let go; the module output
+    check passes for the port."""
     from bttamp.manipulation import _arm_insertion as ai
     from bttamp.sim import arm_connectors as ac
     from bttamp.sim.arm import ArmSceneConfig
@@ -133,16 +130,20 @@ def test_arm_unplugs_carries_and_inserts_an_iec_plug_with_the_insertion_phases(k
     ai.set_connector_friction(w)
     w.bench.faults["module_port0"] = 1e-3  # the estimate 1 mm off
     xml = ('<root BTCPP_format="4"><BehaviorTree ID="T"><Sequence>'
-           '<UnplugConnector object="conn0" port="storage_port0"/>'
+           '<UnplugConnector object="conn0" port="storage_port0" grasp_rise="0.009"/>'
+           '<ReseatConnector object="conn0"/>'
            '<InsertConnector object="conn0" port="module_port0"/>'
            '</Sequence></BehaviorTree></root>')  # fmt: skip
     from bttamp.manipulation import make_host_tree, tick_until_done
 
     z0 = w.data.xpos[w.model.body("plug_iec").id][:2].copy()  # in storage
     tree = make_host_tree(xml, w, record=True)
-    status = tick_until_done(tree, w, 90.0, 0.01)
+    status = tick_until_done(tree, w, 150.0, 0.01)
     reasons = [e for e in w.log if "FAILURE" in e[2]]
     assert status == 2, reasons  # SUCCESS
+    (note,) = [what for _, who, what in w.log if "ReseatConnector" in who and "slip" in what]
+    slip, now = (float(x) for x in re.findall(r"([\d.]+) mm", note))
+    assert slip > 2.5 and now < 1.0, note  # 3 mm off the nominal grasp, then on it
     assert [r[0] for r in w.bench.runs] == ["unplug-arm", "insert-arm"]
     g = w.scene.cfg.geometries()["iec"]
     T_want = asm._body_T(w, "port_iec") @ asm.se3([0, 0, ac.insert_offset(g)], np.eye(3))
