@@ -5,7 +5,8 @@
 # .assets/menagerie (scripts/gpu_wheels.sh assets) and keeps JAX's compile cache in .jaxcache/.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-[ -d /tmp/site/mujoco ] || scripts/gpu_wheels.sh install
+stamp="/tmp/site/.wheels-$(ls .whl | md5sum | cut -c1-12)"  # reinstall when the wheel set changes
+[ -f "$stamp" ] || { scripts/gpu_wheels.sh install && touch "$stamp"; }
 ur=.assets/menagerie/universal_robots_ur10e
 [ ! -f .assets/ur10e_meshes.tar.xz ] || [ -d $ur/assets ] || tar -xJf .assets/ur10e_meshes.tar.xz -C $ur
 export PYTHONPATH="/tmp/site:$PWD${PYTHONPATH:+:$PYTHONPATH}"

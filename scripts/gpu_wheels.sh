@@ -15,7 +15,7 @@ WHEELS=(
   pyyaml==6.0.4 pydantic==2.14.4 pydantic-core==2.50.5 annotated-types==0.8.0 typing-inspection==0.4.5
   tqdm==4.70.1 matplotlib==3.11.2 contourpy==1.4.0 cycler==0.12.1 fonttools==4.69.1
   kiwisolver==1.5.1 pyparsing==3.3.3 python-dateutil==4.0.0 six==1.17.0 pillow==13.0.0
-  xmlschema==4.3.2 elementpath==5.1.4
+  xmlschema==4.3.2 elementpath==5.1.4 PyOpenGL==3.1.10
 )
 case "${1:-}" in
   download)

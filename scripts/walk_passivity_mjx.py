@@ -56,6 +56,14 @@ def main():
     ap.add_argument("--record-every", type=int, default=20)
     ap.add_argument("--law", default="passivity")
     ap.add_argument("--set", nargs="*", help="WalkingConfig overrides key=value")
+    ap.add_argument(
+        "--variants",
+        nargs="*",
+        default=None,
+        help="controller variants run side by side in one rollout (one compile), each a string "
+        'of key=value overrides on top of --set, e.g. "swing_yaw_heading=0" ""; robots = '
+        "variants x speeds x seeds",
+    )
     ap.add_argument("--out", default="results/walk_passivity/run.json")
     args = ap.parse_args()
 
@@ -66,9 +74,18 @@ def main():
     from bttamp.experiments.walk_common import batched_walks, split_log
     from bttamp.sim.cassie import CassieEnv
 
-    wcfg = WalkingConfig.for_law(args.law, footstep="alip", **_walking_overrides(args.set))
+    base = _walking_overrides(args.set)
+    variants = [""] if args.variants is None else args.variants
+    wcfgs = [
+        WalkingConfig.for_law(
+            args.law, footstep="alip", **{**base, **_walking_overrides(v.split())}
+        )
+        for v in variants
+    ]
     env = CassieEnv(CassieSimSection().env_config())
-    speeds = np.repeat(np.asarray(args.speeds, np.float32), args.seeds)
+    speeds1 = np.repeat(np.asarray(args.speeds, np.float32), args.seeds)
+    speeds = np.tile(speeds1, len(variants))
+    which = np.repeat(np.arange(len(variants)), len(speeds1))
     params = np.stack([speeds, np.full_like(speeds, args.ramp)], axis=1)
 
     def schedule(t, p):
@@ -77,7 +94,14 @@ def main():
 
     c0, w0 = time.process_time(), time.time()
     log = batched_walks(
-        env, wcfg, schedule, params, np.arange(len(speeds)), args.seconds, args.record_every
+        env,
+        wcfgs if len(wcfgs) > 1 else wcfgs[0],
+        schedule,
+        params,
+        np.arange(len(speeds)) % len(speeds1),
+        args.seconds,
+        args.record_every,
+        config_index=which if len(wcfgs) > 1 else None,
     )
     cpu, wall = time.process_time() - c0, time.time() - w0
     names = [env.mj_model.actuator(i).name for i in range(env.mj_model.nu)]
@@ -93,11 +117,13 @@ def main():
         new = new[one.time[new] > args.settle]
         s["step_time"] = float(one.t_step[new - 1].mean()) if new.size else float("nan")
         s["sat_per_motor"] = {n: int(c) for n, c in zip(names, one.sat_count[-1], strict=True)}
-        rows.append({"speed": float(v), **{k: _py(x) for k, x in s.items()}})
+        row = {"variant": variants[which[b]], "speed": float(v)}
+        rows.append({**row, **{k: _py(x) for k, x in s.items()}})
         print(json.dumps(rows[-1]), flush=True)
     ru = resource.getrusage(resource.RUSAGE_SELF)
     summary = dict(
-        config={k: _py(v) for k, v in vars(wcfg).items()},
+        config={k: _py(v) for k, v in vars(wcfgs[0]).items()},
+        variants=variants,
         seconds=args.seconds,
         settle=args.settle,
         run_cpu_s=cpu,
