@@ -1,0 +1,54 @@
+"""Per-law walking defaults, the experiments' per-law section fields, and the pelvis yaw rate.
+
+Cheap (no MJX compile): the config semantics are checked against their definitions, the yaw
+rate against a finite difference of the ZYX yaw along the body-frame angular velocity.
+"""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from bttamp.config import _parse_override, parse_override
+from bttamp.control import LAW_DEFAULTS, WalkingConfig, pelvis_yaw_rate
+from bttamp.experiments.walk_common import WalkingSection
+
+
+def test_for_law_applies_law_defaults_then_overrides():
+    pas = WalkingConfig.for_law("passivity")
+    for key, value in LAW_DEFAULTS["passivity"].items():
+        assert getattr(pas, key) == value
+    assert WalkingConfig.for_law("pd") == WalkingConfig(law="pd")
+    assert WalkingConfig.for_law("passivity", max_step=0.7).max_step == 0.7
+    with pytest.raises(ValueError, match="for_law"):
+        WalkingConfig.for_law("mpc")
+
+
+def test_walking_section_per_law_fields():
+    """Shared fields reach every law; passivity_* fields only the passivity law, and win."""
+    section = WalkingSection(step_width=0.22, passivity_step_period=0.33, passivity_max_step=0.9)
+    pd, pas = section.walking_config(law="pd"), section.walking_config(law="passivity")
+    assert pd.step_width == pas.step_width == 0.22
+    assert pd.step_period == WalkingConfig().step_period and pd.max_step == WalkingConfig().max_step
+    assert (pas.step_period, pas.max_step) == (0.33, 0.9)
+    # Unset passivity fields fall back to LAW_DEFAULTS, not to the PD values.
+    assert WalkingSection().walking_config(law="passivity") == WalkingConfig.for_law("passivity")
+    assert WalkingSection(law="passivity").walking_config().law == "passivity"
+
+
+def test_parse_override_public_and_old_name():
+    assert parse_override("walking.step_period=0.3") == (["walking", "step_period"], 0.3)
+    assert parse_override("speeds=[0.5, 1.0]") == (["speeds"], [0.5, 1.0])
+    assert _parse_override is parse_override
+
+
+def test_pelvis_yaw_rate_matches_finite_difference():
+    rng = np.random.default_rng(0)
+    h = 1e-6
+    for _ in range(5):
+        rot = Rotation.from_euler("ZYX", rng.uniform(-0.6, 0.6, 3))
+        omega = rng.normal(size=3)
+        ahead = rot * Rotation.from_rotvec(omega * h)  # body-frame rate: R exp([w] h)
+        fd = (ahead.as_euler("ZYX")[0] - rot.as_euler("ZYX")[0]) / h
+        got = float(pelvis_yaw_rate(jnp.asarray(rot.as_matrix()), jnp.asarray(omega)))
+        np.testing.assert_allclose(got, fd, rtol=1e-4, atol=1e-5)
