@@ -39,6 +39,11 @@ case "${1:-}" in
     cp "$src"/universal_robots_ur10e/*.xml .assets/menagerie/universal_robots_ur10e/
     # ... and its meshes xz-packed (27 MB of OBJ -> 2.4 MB) for the rendering check; gpu_run.sh unpacks
     tar -cJf .assets/ur10e_meshes.tar.xz -C "$src/universal_robots_ur10e" assets
+    # libglvnd's EGL/OpenGL dispatchers (GPU nodes may ship only NVIDIA's vendor libraries)
+    mkdir -p .assets/glvnd
+    for l in libEGL.so.1 libOpenGL.so.0 libGLdispatch.so.0; do
+      cp -L "/usr/lib/x86_64-linux-gnu/$l" .assets/glvnd/ || true
+    done
     du -sh .assets ;;
   *) echo "usage: $0 download|install|assets" >&2; exit 2 ;;
 esac
