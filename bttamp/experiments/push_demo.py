@@ -282,7 +282,7 @@ def _plots(cfg: Config, out: RunDir, table: dict, pos: np.ndarray, vel: np.ndarr
 
 
 def _plots_one(cfg, out, table, pos, vel, speed, suffix) -> None:
-    save = lambda name, fig: save(name + suffix, fig)
+    save = lambda name, fig: out.save_figure(name + suffix, fig)
     labels, rows = phase_bins(cfg, table["phase"])
     mags = sorted(set(float(m) for m in cfg.magnitudes))
     dirs = sorted(set(float(d) for d in cfg.directions_deg))
