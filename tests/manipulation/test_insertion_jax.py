@@ -3,9 +3,11 @@
 Cheap by design: no MJX compile of the bench. The phase transitions are compared on a scripted
 contact world (a first-order servo and a hole with a lead-in, walls, a bottom, a bayonet and an
 optional burr that jams the first embed) driven once by the host Insert/Unplug trees and once by
-the compiled JAX tick; the spiral against eq. 5.12-5.14; the jitted policy on the C-MuJoCo bench
-(a BNC and a D-Sub inserted and removed, phase times beside the host phases'); vmap against
-ticking each trial alone.
+the compiled JAX tick, vmapped over a batch of three different worlds (so vmap = each trial
+alone; one compile for all scripted-world tests); the spiral against eq. 5.12-5.14; the jitted
+policy on the C-MuJoCo bench (a BNC inserted and removed, phase times beside the host phases');
+the JAX edge search replaying the host's commands on recorded bench observations; the
+visual-free benches (one MJX structure per category) against the full ones.
 """
 
 from __future__ import annotations
@@ -38,10 +40,13 @@ def policy():
 
 
 @pytest.fixture(scope="module")
-def jtick(policy):
-    return jax.jit(policy._tick)
+def vtick(policy):
+    """The jitted tick vmapped over trials: the only compile of the scripted-world tests (every
+    run is a batch of ``_B`` lanes, so one trace serves them all)."""
+    return jax.jit(jax.vmap(policy._tick))
 
 
+_B = 3  # lanes of every scripted-world batch
 DT = 2.0**-9  # s: binary, so host float64 and JAX float32 times are exact (no knife edges)
 _VMAX = np.r_[[0.05] * 3, [2.0] * 3]
 
@@ -133,30 +138,60 @@ def _host_run(p, world, t_end=60.0):
     return events, cmds, mem
 
 
-def _jax_run(policy, jtick, p, world, t_end=60.0, record=None):
-    conn = policy.conn(p, 0.0)
+def _jax_run(policy, vtick, ps, worlds, t_end=60.0, record=None):
+    """Runs ``worlds`` (``_B`` of them, connector params ``ps``) in lockstep through the vmapped
+    tick; a lane whose trees ended is frozen (no more ticks or steps). Returns per lane the
+    (t, leaf, SUCCESS?) events, the final batched state and ``record`` batched snapshots."""
+    assert len(worlds) == len(ps) == _B
     z = np.zeros(6, np.float32)
     obs0 = ij.PlantObs(
         0.0, z[:3], np.eye(3, dtype=np.float32), z, np.zeros((6, 3)), np.zeros((6, 3))
     )
-    st = policy.init(conn, obs0, z)
+    sts = [policy.init(policy.conn(p, 0.0), obs0, z) for p in ps]
+    st = jax.tree.map(lambda *a: jnp.stack([jnp.asarray(v) for v in a]), *sts)
     leaf = [n.index for n in policy.tree.nodes if n.type in ij.PHASE_NAMES]
     names = {n.index: n.type for n in policy.tree.nodes}
-    events, snaps = [], []
-    while world.time < 2 * t_end:
-        o = world.obs()
-        x, lam = jnp.asarray(o.x, jnp.float32), jnp.asarray(o.lam, jnp.float32)
+    events, snaps, active = [[] for _ in worlds], [], np.ones(_B, bool)
+    f32 = lambda a: jnp.asarray(np.asarray(a), jnp.float32)  # noqa: E731
+    while active.any() and max(w.time for w in worlds) < 2 * t_end:
+        obs = [w.obs() for w in worlds]
+        args = (f32([o.t for o in obs]), f32([o.x for o in obs]), f32([o.lam for o in obs]),
+                f32([o.depth for o in obs]))  # fmt: skip
         if record is not None and len(snaps) < record:
-            snaps.append((o.t, x, lam, jnp.float32(o.depth), st))
-        st = jtick(o.t, x, lam, jnp.float32(o.depth), st)
-        s = np.asarray(st.bt.status)
-        events += [(o.t, names[i], s[i] == SUCCESS) for i in leaf if s[i] in (SUCCESS, FAILURE)]
-        if int(st.status) not in (1,):
-            break
-        c = np.asarray(st.bb["cmd"], float)
-        world.command = Command(c[:6], c[6:12], c[12:18], c[18:24], c[24:30], c[30])
-        world.step(5)
+            snaps.append((*args, st))
+        new = vtick(*args, st)
+        on = jnp.asarray(active)
+        st = jax.tree.map(lambda a, b, on=on: jnp.where(on.reshape((-1,) + (1,) * (a.ndim - 1)),
+                                                        a, b), new, st)  # fmt: skip
+        s, root = np.asarray(st.bt.status), np.asarray(st.status)
+        cmds = np.asarray(st.bb["cmd"], float)
+        for b in np.flatnonzero(active):
+            events[b] += [(obs[b].t, names[i], s[b, i] == SUCCESS) for i in leaf
+                          if s[b, i] in (SUCCESS, FAILURE)]  # fmt: skip
+            if int(root[b]) != 1:
+                active[b] = False
+                continue
+            c = cmds[b]
+            worlds[b].command = Command(c[:6], c[6:12], c[12:18], c[18:24], c[24:30], c[30])
+            worlds[b].step(5)
     return events, st, snaps
+
+
+def _lane(st, b):
+    return jax.tree.map(lambda a: a[b], st)
+
+
+@pytest.fixture(scope="module")
+def batch3(policy, vtick):
+    """Three scripted worlds in one vmapped batch: a BNC with the twist lock, a D-Sub whose
+    first embed jams on a burr, a BNC whose bayonet never engages; with the host runs."""
+    (_, pb), (_, pd) = _params("bnc"), _params("dsub")
+    mk = [lambda: World(pb, twist=pb.twist_angle), lambda: World(pd, burr=0.5 * pd.embed_depth),
+          lambda: World(pb)]  # fmt: skip
+    ps = [pb, pd, pb]
+    hosts = [_host_run(p, m()) for p, m in zip(ps, mk, strict=True)]
+    events, st, _ = _jax_run(policy, vtick, ps, [m() for m in mk])
+    return hosts, events, st
 
 
 def _same_events(host, jax_):
@@ -165,46 +200,45 @@ def _same_events(host, jax_):
         assert abs(th - tj) < 1e-6, (ph, th, tj)  # the same tick
 
 
-def test_transitions_equal_host_phases_twist_lock(policy, jtick):
+def test_transitions_equal_host_phases_twist_lock(policy, batch3):
     """Meet -> Recover -> Search (spiral, a dip, entry) -> Embed (bottom, 4 probes) -> Lock
     (twist) -> PullTest (held by the bayonet) -> Unlock -> Extract: the same transitions at the
-    same ticks as the host phases."""
-    g, p = _params("bnc")
-    host, _, mem = _host_run(p, World(p, twist=p.twist_angle))
+    same ticks as the host phases (lane 0 of a vmapped batch of three different worlds, so
+    vmap over trials in different phases = each trial alone)."""
+    hosts, events, st = batch3
+    host, _, mem = hosts[0]
     assert [ph for _, ph, _ in host] == ["Meet", "Recover", "Search", "Embed", "Lock", "PullTest",
                                          "Unlock", "Extract"]  # fmt: skip
     assert all(ok for _, _, ok in host) and mem.locked is False
-    events, st, _ = _jax_run(policy, jtick, p, World(p, twist=p.twist_angle))
-    _same_events(host, events)
-    out = policy.outcome(st)
+    _same_events(host, events[0])
+    out = policy.outcome(_lane(st, 0))
     assert out["inserted"] and out["removed"]
 
 
-def test_transitions_equal_host_phases_jam_deconflict(policy, jtick):
+def test_transitions_equal_host_phases_jam_deconflict(policy, batch3):
     """A burr jams the first embed: JAMMED for jam_time -> Embed FAILURE -> Deconflict zeroes
-    the wrench (SUCCESS, then ForceFailure) -> Embed again reaches the bottom; null lock (D-Sub)."""
-    g, p = _params("dsub")
-    host, _, mem = _host_run(p, World(p, burr=0.5 * p.embed_depth))
+    the wrench (SUCCESS, then ForceFailure) -> Embed again reaches the bottom; null lock (D-Sub);
+    lane 1 of the batch."""
+    hosts, events, st = batch3
+    host, _, mem = hosts[1]
     phases = [(ph, ok) for _, ph, ok in host]
     assert ("Embed", False) in phases and ("Deconflict", True) in phases and mem.jams == 1
     assert phases[-1] == ("Extract", True)
-    events, st, _ = _jax_run(policy, jtick, p, World(p, burr=0.5 * p.embed_depth))
-    _same_events(host, events)
-    assert policy.outcome(st)["jams"] == 1
+    _same_events(host, events[1])
+    assert policy.outcome(_lane(st, 1))["jams"] == 1
 
 
-def test_unlocked_twist_pull_test_fails(policy, jtick):
+def test_unlocked_twist_pull_test_fails(policy, batch3):
     """A bayonet that never engages (no twist lock in the world): PullTest pulls the plug out,
-    FAILURE in both, Insert fails, no Unplug."""
-    g, p = _params("bnc")
-    host, _, _ = _host_run(p, World(p))
+    FAILURE in both, Insert fails, no Unplug (lane 2 of the batch)."""
+    hosts, events, st = batch3
+    host = hosts[2][0]
     assert host[-1][1:] == ("PullTest", False)
-    events, st, _ = _jax_run(policy, jtick, p, World(p))
-    _same_events(host, events)
-    assert not policy.outcome(st)["inserted"]
+    _same_events(host, events[2])
+    assert not policy.outcome(_lane(st, 2))["inserted"]
 
 
-def test_spiral_is_eq_5_12_to_5_14(policy, jtick):
+def test_spiral_is_eq_5_12_to_5_14(policy, vtick):
     """The policy's spiral is the host Search pattern, and each point is eq. 5.12-5.14: radius
     sqrt(2) r_i, angle beta_i + pi/4 (beta_0 = -pi/4); the JAX Search leaf commands x0 + p_i on
     tick i while it presses on the face far from the hole."""
@@ -220,37 +254,20 @@ def test_spiral_is_eq_5_12_to_5_14(policy, jtick):
     ang = np.angle(np.exp(1j * (np.arctan2(pts[:, 1], pts[:, 0]) - beta - math.pi / 4)))
     np.testing.assert_allclose(ang[r > 1e-6], 0.0, atol=1e-9)
     # the leaf: no hole within reach, so the pattern runs undisturbed
-    w = World(p, hole=(0.05, 0.05))
-    _, _, snaps = _jax_run(policy, jtick, p, w, t_end=3.0, record=260)
+    worlds = [World(p, hole=(0.05, 0.05)) for _ in range(_B)]
+    _, _, snaps = _jax_run(policy, vtick, [p] * _B, worlds, t_end=3.0, record=260)
     offs, ts = [], []
     search = [nd.index for nd in policy.tree.nodes if nd.type == "Search"][0]
     for t, x, lam, depth, st in snaps:
-        nxt = jtick(t, x, lam, depth, st)
+        nxt = _lane(vtick(t, x, lam, depth, st), 0)
         if int(nxt.bt.status[search]) == 1:
             c = np.asarray(nxt.bb["cmd"])
             offs.append(c[:2] - np.asarray(ij.MEM.get(nxt.bb["mem"], "search_x0"))[:2])
-            ts.append(t)
+            ts.append(float(t[0]))
     offs, ts = np.array(offs), np.array(ts)
     assert len(offs) > 150
     i = np.floor((ts - ts[0]) / cfg.dt + 1e-9).astype(int)  # the pattern clock: s since start
     np.testing.assert_allclose(offs, host[i, :2], atol=2e-7)
-
-
-def test_vmap_tick_equals_single(policy, jtick):
-    """vmap of the jitted tick over trials in different phases equals ticking each alone."""
-    g, p = _params("bnc")
-    _, _, snaps = _jax_run(policy, jtick, p, World(p, twist=p.twist_angle), record=400)
-    pick = [snaps[i] for i in (0, 60, 200, 399)]
-    stack = lambda *a: jax.tree.map(lambda *b: jnp.stack([jnp.asarray(v) for v in b]), *a)  # noqa: E731
-    args = stack(*[s for s in pick])
-    out = jax.jit(jax.vmap(policy._tick))(*args)
-    for i, s in enumerate(pick):
-        one = jtick(*s)
-        jax.tree.map(
-            lambda a, b, i=i: np.testing.assert_array_equal(np.asarray(a)[i], np.asarray(b)),
-            out,
-            one,
-        )
 
 
 def test_host_path_jax_policy_inserts(policy):
