@@ -189,3 +189,39 @@ def test_walking_push_env_clock_uses_the_controllers_step_time():
     for v in (0.0, 0.5, 1.0):
         expect = np.clip(wc.step_period + wc.step_period_slope * v, 0.25, 0.5)
         assert step_period(Config(controller="walking", speed=v)) == pytest.approx(expect)
+
+
+def test_walking_sweep_plots_and_metrics_from_a_synthetic_table():
+    """Every figure is drawn (one set per speed) and the counts match the table."""
+    import matplotlib.pyplot as plt
+
+    from bttamp.experiments.push_demo import Config, _plots, _walking_metrics, sweep_points
+
+    cfg = Config(controller="walking", phase_sampling="uniform", n_phases=4, seeds=1,
+                 directions_deg=[90, 270], magnitudes=[0.3], speeds=[0.0, 0.5])  # fmt: skip
+    table = sweep_points(cfg)
+    n = len(table["phase"])
+    fall = np.where(table["direction_deg"] == 270, 1.5, np.nan)
+    table.update(
+        fall_time=fall, push_time=np.full(n, 2.0), com_travel=np.zeros(n), follow_s=np.full(n, 4.0),
+        recovered=np.isnan(fall) & (table["phase_slot"] > 0), speed_error_last=np.full(n, 0.05),
+        push_side=np.where(table["direction_deg"] == 270, 1, 0),
+    )  # fmt: skip
+    saved = []
+
+    def save_figure(name, fig):
+        saved.append(name)
+        plt.close(fig)
+
+    pos = np.zeros((n, 5))
+    _plots(cfg, types.SimpleNamespace(save_figure=save_figure), table, pos, pos)
+    for v in ("_v0", "_v0p5"):
+        for name in ("survival_heatmap", "survival_phase_direction", "recovery_phase_direction",
+                     "recovery_heatmap", "com_travel_heatmap", "time_to_fall_polar"):  # fmt: skip
+            assert name + v in saved
+    m = _walking_metrics(cfg, table)
+    assert m["survival"]["k"] == n // 2 and m["recovery"]["k"] == 6  # 2 speeds x 3 slots
+    assert m["by_direction_deg"]["270"]["survived"]["k"] == 0
+    assert m["by_push_side"]["toward_swing_foot"]["survived"] == {
+        "n": 8, "k": 8, "rate": 1.0, "wilson95": [pytest.approx(0.676, abs=1e-3), 1.0]
+    }  # fmt: skip
