@@ -260,7 +260,9 @@ def track_verdict(end: dict, inputs: dict, config: TrackConfig | None = None) ->
         ``ok`` (bool: finite, not frozen), ``step_count`` (int), ``stance`` (0/1),
         ``td_pos`` (k, 3) m first touch-down point, ``com`` (k, 3) m, ``com_vel`` (k, 3) m/s,
         ``stance_foot`` (k, 3) m capsule centre of the stance foot.
-      inputs: ``tracking_inputs`` (``stance``, ``target``, ``end_pos``, ``end_vel``).
+      inputs: ``tracking_inputs`` (``stance``, ``target``; the end apex reference is
+        ``end_com`` - ``target`` and ``end_com_vel`` where present - the primitive's own end
+        state on the full model -, else the keyframe's ``end_pos``, ``end_vel``).
 
     Returns ``{"tracked": (k,) bool, "reason": (k,) str, "foot_err": m, "pos_err": (k, 2) m,
     "vel_err": (k, 2) m/s}``; ``reason`` names the first failed test ("" when tracked).
@@ -269,8 +271,13 @@ def track_verdict(end: dict, inputs: dict, config: TrackConfig | None = None) ->
     f = {k: np.asarray(v) for k, v in end.items()}
     swing = 1 - np.asarray(inputs["stance"])
     foot_err = np.linalg.norm(f["td_pos"][:, :2] - np.asarray(inputs["target"])[:, :2], axis=1)
-    pos_err = f["com"][:, :2] - f["stance_foot"][:, :2] - np.asarray(inputs["end_pos"])
-    vel_err = f["com_vel"][:, :2] - np.asarray(inputs["end_vel"])
+    if "end_com" in inputs:  # the primitive's own end apex on the full model (same CoM)
+        ref_pos = np.asarray(inputs["end_com"])[:, :2] - np.asarray(inputs["target"])[:, :2]
+        ref_vel = np.asarray(inputs["end_com_vel"])[:, :2]
+    else:  # the keyframe parameters (the rigid TO model's CoM: ~5 mm, ~0.02 m/s apart)
+        ref_pos, ref_vel = np.asarray(inputs["end_pos"]), np.asarray(inputs["end_vel"])
+    pos_err = f["com"][:, :2] - f["stance_foot"][:, :2] - ref_pos
+    vel_err = f["com_vel"][:, :2] - ref_vel
     tests = [
         ("fell", ~f["fallen"].astype(bool)),
         ("diverged", f["ok"].astype(bool)),
