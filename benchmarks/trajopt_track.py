@@ -67,6 +67,14 @@ def main(argv=None) -> dict:
         help="step phase(s) of the swing at the apex start; several: every "
         "primitive once per value, in one vmapped batch (one compile)",
     )
+    ap.add_argument(
+        "--hip-offset",
+        type=float,
+        nargs="+",
+        default=[0.0],
+        help="m added to the stance hip-height target; several: crossed with "
+        "--start-phase, every primitive once per pair (one compile)",
+    )
     ap.add_argument("--gait-height", action="store_true",
                     help="keep WalkingConfig's hip/CoM heights (default: the primitive's)")  # fmt: skip
     a = ap.parse_args(argv)
@@ -80,29 +88,33 @@ def main(argv=None) -> dict:
     if a.n:
         inputs = {k: v[: a.n] for k, v in inputs.items()}
     k = len(inputs["row"])
-    phases = np.asarray(a.start_phase, float)
-    tiled = {key: np.concatenate([val] * len(phases)) for key, val in inputs.items()}
-    s0 = np.repeat(phases, k)
+    variants = [(ph, dh) for ph in a.start_phase for dh in a.hip_offset]
+    tiled = {key: np.concatenate([val] * len(variants)) for key, val in inputs.items()}
+    s0 = np.repeat([ph for ph, _ in variants], k)
+    dh = np.repeat([d for _, d in variants], k)
     t0, c0 = time.perf_counter(), time.process_time()
     end = tr.track_primitives(tiled, walking=WalkingConfig(law=a.law), batch=a.batch,
-                              match_height=not a.gait_height, start_phase=s0)  # fmt: skip
+                              match_height=not a.gait_height, start_phase=s0,
+                              hip_offset=dh)  # fmt: skip
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     out = pathlib.Path(os.environ.get("OUT") or ROOT / "results" / "gait_library_track")
     out.mkdir(parents=True, exist_ok=True)
-    metrics = {"primitives": k, "start_phases": phases.tolist(), "by_start_phase": {}}
-    for j, ph in enumerate(phases):
+    np.savez(out / "track_variants.npz", start_phase=s0, hip_offset=dh, row=tiled["row"],
+             **{f"end_{key}": val for key, val in end.items()})  # fmt: skip
+    metrics = {"primitives": k, "variants": variants, "by_variant": {}}
+    for j, (ph, off) in enumerate(variants):
         sl = slice(j * k, (j + 1) * k)
         e = {key: val[sl] for key, val in end.items()}
         v = tr.track_verdict(e, inputs)  # at the tracked step's apex (T1 after touch-down)
         vt = tr.track_verdict({key[2:]: val for key, val in e.items() if key[:2] == "t_"},
                               inputs)  # at the primitive's end time T0 + T1  # fmt: skip
-        if j == 0:  # the first phase is the result that the experiment merges
+        if j == 0:  # the first variant is the result that the experiment merges
             np.savez(out / "track_results.npz", row=inputs["row"], **v,
                      **{f"end_{key}": val for key, val in e.items()},
                      **{f"inputs_{key}": val for key, val in inputs.items()})  # fmt: skip
         reasons = {r: int((v["reason"] == r).sum()) for r in np.unique(v["reason"]) if r}
         td = np.isfinite(e["td_time"])
-        metrics["by_start_phase"][f"{ph:g}"] = {
+        metrics["by_variant"][f"start_phase={ph:g} hip_offset={off:g}"] = {
             "tracked": int(v["tracked"].sum()), "failed_by_reason": reasons,
             "tracked_at_end_time": int(vt["tracked"].sum()),
             "foot_err_median_m": float(np.nanmedian(v["foot_err"])),

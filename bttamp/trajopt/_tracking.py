@@ -298,7 +298,7 @@ def track_verdict(end: dict, inputs: dict, config: TrackConfig | None = None) ->
 # ------------------------------------------------------------------ MJX stage
 def track_primitives(
     inputs: dict, env=None, walking=None, batch: int = 0, match_height: bool = True,
-    start_phase=0.5,
+    start_phase=0.5, hip_offset=0.0,
 ) -> dict:  # fmt: skip
     """Tracks every primitive of ``inputs`` in batched MJX; returns the ``end`` dict of
     ``track_verdict`` (numpy, leading axis k) at the tracked step's apex, plus the same
@@ -334,6 +334,8 @@ def track_primitives(
         0.87 / 0.85 m (the TO apex keeps the CoM at 0.89 m: crouching to 0.87 m hip height
         would turn height into forward speed).
       start_phase: s0 in [0, 0.9].
+      hip_offset: m, scalar or (k,), added to the controller's ``hip_height`` (the stance
+        leg's target, read on the motor side: the loaded springs shorten the real leg).
     """
     import jax
     import jax.numpy as jnp
@@ -354,6 +356,7 @@ def track_primitives(
     k = len(inputs["row"])
     T = np.asarray(inputs["durations"], float)
     s0 = np.broadcast_to(np.asarray(start_phase, float), (k,)).copy()
+    dh = np.broadcast_to(np.asarray(hip_offset, float), (k,)).copy()
     if np.any((s0 < 0) | (s0 > 0.9)):
         raise ValueError(f"track_primitives: start_phase must be in [0, 0.9], got {start_phase}")
     # latest end: touch-down at max_phase at the latest, then T1 to the apex
@@ -365,7 +368,7 @@ def track_primitives(
     scale = base.swing_phase_scale
     zero3 = jnp.zeros(3)
 
-    def one(qpos, qvel, stance, target, durations, end_vel, end_tick, s0):
+    def one(qpos, qvel, stance, target, durations, end_vel, end_tick, s0, dh):
         data = mjx.forward(env.sys, state0.pipeline_state.data.replace(qpos=qpos, qvel=qvel))
         kin = cassie_kinematics(idx, data)
         foot_z = kin.foot_pos[stance, 2]
@@ -383,7 +386,7 @@ def track_primitives(
             base,
             step_period=2.0 * durations[1],
             step_period_slope=0.0,  # T is the primitive's, not speed-scheduled
-            hip_height=kin.hip_pos[stance, 2] - foot_z if match_height else base.hip_height,
+            hip_height=dh + (kin.hip_pos[stance, 2] - foot_z if match_height else base.hip_height),
             com_height=kin.com[2] - foot_z if match_height else base.com_height,
             swing_clearance=clear,
         )
@@ -441,7 +444,7 @@ def track_primitives(
 
     run = jax.jit(jax.vmap(one))
     args = (inputs["qpos"], inputs["qvel"], inputs["stance"], inputs["target"], T,
-            inputs["end_vel"], end_tick, s0)  # fmt: skip
+            inputs["end_vel"], end_tick, s0, dh)  # fmt: skip
     args = [jnp.asarray(a, jnp.int32 if np.asarray(a).dtype.kind == "i" else jnp.float32)
             for a in args]  # fmt: skip
     size = k if batch <= 0 else batch
