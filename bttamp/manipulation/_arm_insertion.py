@@ -19,8 +19,23 @@ by the 2F-85's fingers (friction), and every contact - plug in the storage port,
 module's port walls - is the arm scene's physics (``arm_connectors`` primitives, clearance
 >= 0.1 mm).
 
-Supported: locks "none" (D-Sub, IEC, HDMI); "twist" and "tab" need a wrist twist / a finger on
-the latch and stay on the bench (``ARM_LOCKS``).
+Supported: locks "none" (D-Sub, IEC, HDMI). "twist" (BNC) and "tab" (RJ45) stay on the bench
+(``ARM_LOCKS``); what was measured on the arm (session 4, CPU here):
+
+- tab: the pads squeeze the latch lever, which stands proud of the handle (-0.067 rad, at its
+  stop), so unplugging from storage works as a hand does it, and the seat works; the catch
+  cannot snap while squeezed, so ``_tab_lock`` opens the fingers after the seat (the lever
+  springs out to 0.123 rad), re-grasps ``TAB_REGRASP`` higher, on the handle alone, and runs
+  Lock/PullTest. The 10 N pull test still fails: the catch cams the lever in and the plug
+  creeps out (2.1 mm in 0.5 s at the bench's friction 0.3; 1.6 mm, a pass by the test's
+  duration only, with the catch at 1.0). The bench's rigid 6-axis hand keeps the catch
+  bearing; the friction grasp lets the plug shift 0.5 mm in y, off the lips. Needs a deeper
+  catch in ``sim.arm_connectors`` (or a grasp that holds y), not a phase change.
+- twist: the wrist turns the plug with the fingers (no slip, 0.05 N m) but lagged the bench's
+  1.5 rad/s (wrist rate limit 1.12 rad/s: "turn blocked"; ``turn_speed`` 0.8 on the arm);
+  at 0.8 rad/s the unlock turns the full 90 deg, but from 35 deg on the plug tilts in the
+  pads (0.35/0.44 rad roll/pitch, the friction grasp pivots about the finger axis under 5-10 N
+  lateral force) and the extraction stalls at 19 N ("still locked").
 """
 
 from __future__ import annotations
@@ -56,11 +71,21 @@ GRASP_RISE = 0.006
 # grasp) winds the wrist up without relieving it (measured: 0.5 rad in a search). On the arm
 # the rotations are position-held at the phases' stiff gain; x, y, z follow the phases.
 HOLD_ROTATION = True
-# PhaseParams overrides on the arm: the bottom-out probe's 4 N moves the TCP 0.6 mm with the
-# plug tip held in the port (pad and servo compliance; the bench's rigid hand moves < 0.2 mm),
-# so the travel that means "beside the port" is raised from 0.6 to 1.2 mm (free, the probe
-# moves k_f f t = 0.002 x 4 x 0.2 = 1.6 mm).
-ARM_PHASE = {"probe_travel": 2.0e-3, "probe_time": 0.5}
+# PhaseParams overrides on the arm. The bottom-out probe (4 N along +-x, +-y at the bottom;
+# "beside the port" if the tip moves more than probe_travel) measures the tip through the TCP
+# and the grasp, so it sees the pads' compliance: with a D-Sub seated (its true tip moved
+# 0.4 mm, the port's play) the TCP-derived tip moved 1.2-1.3 mm for some estimate errors
+# (-0.8, 0) and (-0.1, 0.79) mm, over the 1.2 mm of session 3: a false miss, whose recorded
+# "miss" at the true port sent the next searches away from it, and whose jams slid the plug
+# 5 mm up the pads (then every attempt failed: the session-3 task failures). The pads'
+# deflection is static (it does not grow with time) while a free tip moves k_f f t = 0.002 x
+# 4 x 0.5 = 4 mm in 0.5 s, so the probe lasts 0.5 s per direction and the limit is 2 mm
+# (measured, unplug + insert on a fresh world each: 19 of 19 at random directions, D-Sub 10
+# at 1 mm and 3 at 2.5 mm, IEC 6 at 1 mm, seated 0.29-0.33 mm from the seated pose; and the
+# two failing errors above, fresh and after the 30 mm failed first attempt).
+# turn_speed: the wrist joints' rate limit is 1.12 rad/s (``ArmWorld.qd_limit``), so the
+# bench's 1.5 rad/s twist lagged 0.3 rad ("turn blocked"); 0.8 rad/s on the arm.
+ARM_PHASE = {"probe_travel": 2.0e-3, "probe_time": 0.5, "turn_speed": 0.8}
 TAU_FILTER = 0.05  # s, F/T low-pass on the arm (the bench: 5 ms)
 _Z6 = np.zeros(6)
 _DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z down the plug's -z, fingers closing along plug y
@@ -73,6 +98,10 @@ _DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z down the plug's -z, fingers closing 
 # RESEAT_TILT rad of tilt from the nominal grasp (measured: 0.43 mm after a clean grasp, the
 # pads settle the plug), ``reseat_on_arm`` takes it again.
 RESEAT_SLIP = 1.5e-3
+# m: the RJ45 latch lever reaches 4 mm above the handle's bottom (its top 22 mm above the tip,
+# the handle from 18 mm), where the pads at the nominal grasp reach down to; 5 mm higher the
+# pads close on the handle alone (``_tab_lock``).
+TAB_REGRASP = 0.005
 RESEAT_TILT = 0.01
 
 
@@ -332,6 +361,8 @@ def insert_on_arm(skill, g: ac.ConnectorGeometry, port_body: str, error, hover: 
     mem = InsertionMemory()
     p = _params(g)
     tree = insert_tree("spiral", p.phase.embed_attempts, p.phase.search_attempts)
+    if g.lock == "tab":  # Meet/Search/Embed with the lever squeezed; Lock/PullTest below
+        tree = _seat_tree(tree)
     status, reason = yield from run_phases(w, plant, tree, p, mem, timeout)
     w.stop()
     if status != SUCCESS:
@@ -339,10 +370,49 @@ def insert_on_arm(skill, g: ac.ConnectorGeometry, port_body: str, error, hover: 
         raise SkillError(f"insert into {port_body} on the arm failed: {reason}")
     from bttamp.manipulation._skills import gripper
 
+    if g.lock == "tab":
+        yield from _tab_lock(skill, g, plug, T_hole, p, mem, port_body, timeout)
     yield from gripper(skill, "open")
     w.held, w.payload = None, ()
     yield from skill.move(up @ w.tcp_pose(commanded=True), v=0.05, allow=(plug.body,))
     return mem
+
+
+def _seat_tree(tree):
+    """The insert tree up to the seat: its Meet and search/embed retry, without Lock and
+    PullTest (``insertion_tree.insert_tree``'s first two children)."""
+    from bttamp import bt
+
+    return bt.Sequence(*tree.children[:2], name="Seat")
+
+
+def _tab_lock(skill, g, plug, T_hole, p, mem, port_body, timeout):
+    """Generator: the tab lock on the arm (RJ45). The pads hold the plug across the latch
+    lever, which stands proud of the handle: they squeeze it (measured: -0.067 rad, against
+    its stop), as a hand holds a plug it inserts or unplugs, so the seated catch cannot snap
+    behind the lips. After the seat the fingers open (the lever springs out behind the lips),
+    the TCP rises ``TAB_REGRASP`` so that the pads close on the handle above the lever, and
+    Lock (tabbed: pass) and PullTest run on that grasp: the latch, not the squeeze, holds
+    the pull."""
+    from bttamp import bt
+    from bttamp.manipulation._skills import gripper
+
+    w = skill.world
+    yield from gripper(skill, "open")
+    yield from skill.wait(0.2)
+    T = se3([0, 0, TAB_REGRASP], np.eye(3)) @ w.tcp_pose(commanded=True)
+    yield from skill.move(T, v=0.02, allow=(plug.body,))
+    yield from gripper(skill, "close")
+    plug.T_tip = np.linalg.inv(w.tcp_pose()) @ tip_pose(w, plug.body)
+    motion = w.run(ArmInsertionMotion(w, plug, T_hole))
+    plant = ArmInsertionPlant(w, motion, g)
+    test = bt.Sequence(bt.Leaf("Lock"), bt.Leaf("PullTest"), name="TabLock")
+    status, reason = yield from run_phases(w, plant, test, p, mem, timeout)
+    w.stop()
+    if status != SUCCESS:
+        yield from skill.move(se3([0, 0, 0.05], np.eye(3)) @ w.tcp_pose(commanded=True),
+                              v=0.05, allow=(plug.body,))  # fmt: skip
+        raise SkillError(f"insert into {port_body} on the arm failed: {reason}")
 
 
 def grasp_slip(world) -> tuple[float, float]:
