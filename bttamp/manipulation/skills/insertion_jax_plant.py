@@ -191,8 +191,8 @@ class MjxBatch:
                for b in benches]  # fmt: skip
         self.st0 = jax.tree.map(lambda *a: jnp.stack(a), *sts)
         self.batch = len(benches)
-        self._run = jax.jit(self._rollout, static_argnums=(2,))
-        self._exe = None
+        self._run = jax.jit(self._rollout)  # the model and t_max are arguments, not constants:
+        self._exe = None  # one executable per structure and batch size (persistent-cache hits)
 
     def _obs(self, d) -> PlantObs:
         return PlantObs(d.time, d.site_xpos[self.tip], d.site_xmat[self.tip], d.sensordata[self.ft_adr],
@@ -226,8 +226,7 @@ class MjxBatch:
         body = lambda c, j: (self._phys(mx, *c, j == 0), None)  # noqa: E731
         return jax.lax.scan(body, (d, st), steps)[0]
 
-    def _rollout(self, d, st, t_max: float):
-        mxb = self.mxb
+    def _rollout(self, mxb, d, st, t_max):
         period = jax.vmap(self._period, in_axes=(self.axes, 0, 0, None))
 
         def chunk(carry):
@@ -242,16 +241,19 @@ class MjxBatch:
         return jax.lax.while_loop(going, chunk, (d, st))
 
     def compile(self, t_max: float | None = None) -> None:
-        """Compiles the rollout (the first ``run`` would; this keeps its time apart)."""
-        t_max = float(2 * self.policy.timeout + 1.0 if t_max is None else t_max)
-        if self._exe is None or self._exe[0] != t_max:
-            self._exe = (t_max, self._run.lower(self.d0, self.st0, t_max).compile())
+        """Compiles the rollout (the first ``run`` would; this keeps its time apart). The
+        horizon is an argument: one compile serves every ``t_max``."""
+        if self._exe is None:
+            t = jnp.float32(2 * self.policy.timeout + 1.0 if t_max is None else t_max)
+            self._exe = self._run.lower(self.mxb, self.d0, self.st0, t).compile()
 
     def run(self, t_max: float | None = None):
-        """Rolls the batch out; returns (list of outcome dicts, final states, wall s)."""
+        """Rolls the batch out to ``t_max`` s (default: both skills' timeouts); returns (list of
+        outcome dicts, final states, wall s)."""
         self.compile(t_max)
+        t_max = jnp.float32(2 * self.policy.timeout + 1.0 if t_max is None else t_max)
         t0 = time.perf_counter()
-        d, st = self._exe[1](self.d0, self.st0)
+        d, st = self._exe(self.mxb, self.d0, self.st0, t_max)
         jax.block_until_ready(st.status)
         wall = time.perf_counter() - t0
         outs = [
