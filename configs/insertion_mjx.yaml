@@ -27,8 +27,6 @@ host_categories: []     # host plants run only these ([]: all; the sampler alway
 mjx_categories: []      # MJX runs only these ([]: all)
 import_dirs: []         # run folders whose <plant>_trials.jsonl merge in (resume, GPU runs)
 cached_only: false      # true: run nothing, tables from import_dirs
-# GPU (MJX only; one compile per connector variant), then merge here with cached_only:
-#   scripts/gpu_run.sh python3 -m bttamp.cli run configs/insertion_mjx.yaml run=gpu_bnc \
-#     host=false host_phases=false mjx=true mjx_categories=[bnc] results_dir=${OUT:-results}
-#   .venv/bin/bttamp run configs/insertion_mjx.yaml run=merged_gpu cached_only=true mjx=true \
-#     import_dirs=[results/insertion_mjx/merged,<OUT>/insertion_mjx/gpu_bnc]
+# GPU (MJX only, one batched rollout per category, compared with benchmarks/insertion_mjx_seed0):
+#   scripts/gpu_run.sh python3 -m bttamp.cli run configs/insertion_mjx_gpu.yaml results_dir=$OUT
+# seed 1 here: seed=1 phases_table=results/insertion_table/s3_edge40_seed1

@@ -3,7 +3,7 @@
 One definition, two plants (``insertion_jax``, ``insertion_jax_plant``): the insertion state
 machine compiled with ``bt.compile`` plus the compliance controller as one pure JAX policy
 drives (a) the C-MuJoCo bench on the host, one trial at a time (``run_host``), and (b) the MJX
-bench, ``vmap`` over the trials of a connector variant inside ``lax.scan`` (``MjxBatch``). The
+bench, ``vmap`` over the trials of a connector category inside ``lax.scan`` (``MjxBatch``). The
 trials are ``insertion_table``'s (same sampler and seed: position error uniform up to
 ``position_error`` x the diagonal, roll/pitch/yaw uniform in +-``angle_error_deg``, variants
 cycled). Reported per category and phase: success (Wilson 95 %) and mean cumulative time of the
@@ -11,24 +11,29 @@ JAX policy on each plant, optionally the host phases (``insertion_trial.run_tria
 ``host_strategy``) on the same trials, the thesis; and the per-trial outcome agreement between
 the two plants (same removal outcome and same final phase), with the time the sweep took.
 
-The JAX Search is the spiral of eq. 5.12-5.14 (the host's edge search is not transcribed), so
-compare it with the host phases under ``host_strategy: spiral`` and ``edge``.
+The JAX policy's Search is ``strategy`` (default ``edge``: the edge search of ``insertion_edge``
+transcribed in ``insertion_jax_edge``, BNC the spiral, as ``insertion_table``); the host phases'
+per-trial results come from ``phases_table`` (an ``insertion_table`` run of the same trials) or
+are run here (``host_phases``). Outcomes of plants made elsewhere merge in from ``import_dirs``
+(``<plant>_trials.jsonl``): a GPU run (``configs/insertion_mjx_gpu.yaml``: ``mjx=true
+host=false``) compares its rollouts with the host outcomes of ``benchmarks/insertion_mjx_seed0``.
+MJX: all trials of a category are ONE batched rollout (``MjxBatch``: the variants without their
+visual pins share one model structure); with ``mjx_parallel_compile`` the five categories'
+rollouts compile at once in threads, then run one after another; metrics give compile and
+rollout wall time per category.
 
-Measured (session 3, CPU here, 2 cores at load 18-29, seed 0, the default config; host plants
-split over processes with ``host_categories``/``host_trials`` and merged with ``cached_only`` +
-``import_dirs``): the JAX policy on the C-MuJoCo bench, insert + unplug within the 60 s horizon,
-Wilson 95 %: D-Sub 67 % [49, 81] (first 30 trials), IEC 80 % [63, 90] (30), BNC 100 % [93, 100]
-(50), RJ45 96 % [87, 99] (50), HDMI 100 % [93, 100] (50); mean cumulative search time D-Sub
-15.0 s, IEC 15.6 s, BNC 5.9 s (thesis 6.2 / 4.1 / 11.0 s). The host phases with the same spiral
-on all 50: D-Sub 68 %, IEC 88 %, BNC 100 %, RJ45 96 %, HDMI 98 % (their edge search, session
-2: 96 / 96 / 100 / 98 / 100 %). Per-trial agreement JAX policy vs host phases (same removal
-outcome and final phase) on the 210 common trials: 98.1 % (D-Sub 29/30, IEC 28/30, the others
-149/150); the differences are long spiral searches whose float32 path drifts from the float64
-one, and trials the host phases finish after 60 s. Cost: ~1,200 CPU s for the 210 JAX-policy
-trials (~5 CPU s each), ~265 CPU s for the host phases' 250. The MJX plant ran only as a
-pipeline check here (``benchmarks/insertion_mjx_bench.py --policy``: 2 BNC trials, 1 s horizon,
-compile 986 s wall, the same Meet times as the host); the GPU command is in
-``configs/insertion_mjx.yaml``.
+Measured (session 4, CPU here, 2 cores at load 20-31, niced; seed 0, the default config, host
+plants split over processes with ``host_categories`` and merged with ``cached_only`` +
+``import_dirs``: ``results/insertion_mjx/s4_edge_seed0``): the JAX policy on the C-MuJoCo bench
+inserts and removes 250/250 (every phase of every category 100 %, Wilson 95 % [93, 100]); mean
+cumulative times (JAX policy / host phases): D-Sub meet 0.99 / 1.00, search 5.06 / 5.03, embed
+6.20 / 6.24 s (thesis 2.5 / 6.2 / 6.7); IEC 0.52 / 0.52, 3.59 / 3.55, 4.84 / 4.84 s (2.2 / 4.1 /
+6.9); BNC 0.67, search 5.38 / 5.60, embed 6.72 / 6.96, lock 8.27 / 8.51, unlock 1.05 / 1.05 s
+(3.1 / 11.0 / 13.8 / 22.4 / 22.7); RJ45 search 3.13 / 3.13, lock 5.13 / 5.22 s; HDMI search 2.69
+/ 2.68 s. Per-trial agreement with the host phases (same removal outcome and final phase):
+250/250. Cost ~3.2 CPU s per trial. The MJX plant here only as a pipeline check
+(``benchmarks/insertion_mjx_bench.py --policy``, see there); session 3 (spiral only): D-Sub 67 %,
+IEC 80 %, agreement 98.1 % on 210 trials.
 """
 
 from __future__ import annotations

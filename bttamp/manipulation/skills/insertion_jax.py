@@ -41,13 +41,15 @@ the host's float64 clock (from about half the start times 100 steps of 2 ms sum 
 0.2 s, and the host's 0.2 s probe takes 21 ticks) shift phase ends by a few ticks, which can
 change a chaotic trial's path.
 
-Measured (CPU here, 2 cores, load 18-29; ``configs/insertion_mjx.yaml``, the Table 5.4 trials of
-``insertion_table``, seed 0): the JAX policy on the C-MuJoCo bench against the host phases with
-the same spiral search on the first 10 trials of each category agrees on 49 of 50 outcomes and
-final phases (the miss: a D-Sub trial that the host phases finish at 33 s after two misses, the
-JAX policy misses four times and hits the 60 s horizon). Cost: ~0.4-0.85 ms CPU per physics step
-(a tick ~0.6 ms every 5 steps, the servo ~0.09 ms), ~5 CPU s per trial; jit of the policy 7 s
-CPU, of the tick 7 s, of the vmapped tick 13 s.
+Measured (session 4, CPU here, 2 cores at load 20-31, niced; ``configs/insertion_mjx.yaml``:
+``insertion_table``'s 250 Table 5.4 trials of seed 0, strategy edge, 60 s horizon, run
+``results/insertion_mjx/s4_edge_seed0``): the jitted policy on the C-MuJoCo bench inserts and
+removes 250 of 250 (every phase of every category 100 %, Wilson 95 % [93, 100]); mean cumulative
+search D-Sub 5.06 s, IEC 3.59 s, BNC 5.38 s, RJ45 3.13 s, HDMI 2.69 s (thesis 6.2 / 4.1 / 11.0 s;
+the host phases on the same trials 5.03 / 3.55 / 5.60 / 3.13 / 2.68 s), and agrees with the host
+phases (``insertion_table`` s3_edge40_seed0) on every trial's outcome and final phase (250/250).
+Session 3, before the edge search was transcribed: D-Sub 67 %, IEC 80 %. Cost ~3.2 CPU s per
+trial (648 CPU s for 200 of the trials, a jit of ~15 s per process included).
 """
 
 from __future__ import annotations
