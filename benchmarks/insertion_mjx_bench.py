@@ -1,20 +1,23 @@
 """The insertion bench in batched MJX against C MuJoCo: agreement and step cost (issue 10, part 2).
 
 ``--policy``: the whole insertion in the loop. The JAX insertion policy (``insertion_jax``: the
-phase state machine compiled with ``bt.compile`` plus the compliance controller) drives
-``--batch`` trials of one connector variant (``insertion_table``'s sampler: position error up to
-``--error`` x the diagonal, +-``--angle`` deg) as one MJX rollout (``MjxBatch``: ``vmap`` over
-trials in ``lax.scan``, chunks under a ``while_loop`` until every trial's trees ended or
-``--t-max``), and the same trials one by one on the C-MuJoCo bench with the same jitted policy
-(``run_host``); it prints each trial's final phase on both plants, the outcome agreement and the
-times (``--json PATH`` writes them).
+phase state machine compiled with ``bt.compile``, the edge search included (``--strategy``),
+plus the compliance controller) drives the first ``--batch`` of ``insertion_table``'s trials of
+``--category`` (its sampler and seed: position error up to ``--error`` x the diagonal,
++-``--angle`` deg, variants 0, 2, 4, 6, 8 cycled) as ONE MJX rollout (``MjxBatch``: the variants
+share one model structure, ``vmap`` over trials in ``lax.scan``, chunks under a ``while_loop``
+until every trial's trees ended or ``--t-max``), and the same trials one by one on the C-MuJoCo
+bench with the same jitted policy (``run_host``); it prints each trial's final phase on both
+plants, the outcome agreement and the times (``--json PATH`` writes them, with the build,
+compile and rollout wall times).
 
-Measured ``--policy``, CPU here (load ~25): BNC variant 0, batch 2, ``--t-max 1``: compile 986 s
-wall (one slow XLA CPU compile of the vmapped scan of policy + ``mjx.step``), rollout 1000 steps
-in 250 s wall; both trials end the 1 s horizon in Search on both plants with the same Meet times
-(0.54 s, 0.57 s): agreement 2/2 (a pipeline check, not a Table 5.4 number). GPU (the lead):
-``scripts/gpu_run.sh python3 benchmarks/insertion_mjx_bench.py --policy --category bnc
---batch 50 --t-max 20 --json ${OUT:-results}/benchmarks/insertion_mjx_policy_bnc.json``.
+Measured ``--policy``, CPU here (2 cores, load 25-31, nice 5), D-Sub, batch 2 (variants DE-9 and
+DA-15 in one rollout), ``--t-max 1.2``: build 11 s, compile 714 s wall (~100 CPU s; the XLA CPU
+compile of the vmapped scan of policy + ``mjx.step``), rollout 1000 steps in 21.7 s wall; both
+trials in Search at 1.2 s on both plants with the same Meet times (0.50, 0.52 s): agreement 2/2.
+GPU (the lead), a first check (BNC, 50 trials): ``scripts/gpu_run.sh python3
+benchmarks/insertion_mjx_bench.py --policy --category bnc --batch 50 --t-max 20 --no-host
+--json $OUT/insertion_mjx_policy_bnc.json``; the full Table 5.4: ``configs/insertion_mjx_gpu.yaml``.
 
 Only the physics half of the batched Table 5.4 run: the bench of ``insertion_world`` (one port,
 the plug on a stiff 6-axis servo, F/T at the tip) is put into MJX unchanged, ``--batch`` copies
