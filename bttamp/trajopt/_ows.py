@@ -407,6 +407,14 @@ class OWSProblem:
         for symmetric steps of length L, 0.31 L ahead of the stance foot, under the hip. Rows:
         toe and heel heights (lowest capsule points) in ``swing_apex_height`` and the swing
         foot centre minus the stance-foot ``centre`` (x, y) within +- ``swing_apex_box``.
+
+        Measured (session 4, CPU here, load 12-26 on 2 cores; the gait_library default set's
+        first 28 crossed + 2 wide candidates, 3 intervals, "feasible" termination, stall stop
+        60): with the rows 28 of 30 solver-feasible (all 28 passed the MuJoCo re-check) in
+        26.1 iterations and 3.2 CPU s per candidate on average, against 23 of 30 in 36.5
+        iterations for the same candidates without them (session-2 full run); cost 1.07x
+        (median ratio). The feasible stop leaves the foot on the box's edges (x = 0.14-0.15 m
+        ahead of, y = 0.22-0.35 m beside the stance foot at the start apex).
         """
         c = self.config
         feet = self.fns.feet(q)  # (3, 4): toe, heel of LEGS[0], then of LEGS[1]
@@ -421,14 +429,6 @@ class OWSProblem:
         """The NLP graph for initial stance ``stance`` (cached): builder, bounds and the
         casadi Function (x, p) -> (f, g), expanded to SX with ``config.expand``.
 
-
-        Measured (session 4, CPU here, load 12-26 on 2 cores; the gait_library default set's
-        first 28 crossed + 2 wide candidates, 3 intervals, "feasible" termination, stall stop
-        60): with the rows 28 of 30 solver-feasible (all 28 passed the MuJoCo re-check) in
-        26.1 iterations and 3.2 CPU s per candidate on average, against 23 of 30 in 36.5
-        iterations for the same candidates without them (session-2 full run); cost 1.07x
-        (median ratio). The feasible stop leaves the foot on the box's edges (x = 0.14-0.15 m
-        ahead of, y = 0.22-0.35 m beside the stance foot at the start apex).
         Parameters p: start keyframe pos, vel, end keyframe pos, vel, step (2 each).
         """
         if stance in self._graphs:
