@@ -10,19 +10,27 @@ cannot track are removed.
    model (``to_full_state``: free-joint quaternion and body-frame angular velocity, springs
    at rest, the passive rod / crank / plantar-rod coordinates and rates solved from the four
    ``connect`` equalities with C MuJoCo).
-2. **Follow**: ``bttamp.control.make_walking_controller`` (public API only). Until the
-   first touch-down its footstep planner is frozen from phase 0 (``WalkingConfig.
-   freeze_phase = 0``), so the swing foot w aims at the primitive's foot placement
-   (``target``: the capsule centre of the landing foot at the primitive's touch-down) over
-   the primitive's domain-1 duration T0; after it, the unmodified controller (ALIP footstep)
-   lifts s for the next step, of period 2 T1 (domain 2 ends at the apex, about half of that
-   step). Heading command 0, velocity command the end keyframe's.
-3. **Verdict** (``track_verdict``) at the primitive's end time T0 + T1: not fallen (the
-   environment's health flags) and finite, exactly one touch-down so far with the swing foot
-   now in stance, the touch-down point within ``foot_tol`` of the target (horizontal), and
-   the end apex state - CoM position relative to the new stance-foot capsule centre and CoM
-   velocity, (x, y) - within one cell width of the target keyframe per axis (the
-   phase-space cells' margins, ``CandidateSpec`` sag/lat pos/vel margins).
+2. **Follow**: ``bttamp.control.make_walking_controller`` (public API only), started in the
+   phase its state machine has at an apex: the swing foot w mid-step, at phase s0 = 0.5 of a
+   step of duration T0 / (1 - s0) (the planned touch-down is the primitive's, T0 later), with
+   the lift-off point and swing clearance that put the controller's swing curve
+   (``swing_reference``) through the primitive's apex swing-foot point at s0 (the OWS NLP's
+   ``swing_apex`` rows keep that point mid-swing). Until the first touch-down the footstep
+   planner is frozen (``freeze_phase = 0``) on the primitive's foot placement (``target``:
+   the capsule centre of the landing foot at the primitive's touch-down); after it, the
+   unmodified controller (ALIP footstep) lifts s for the next step, of period 2 T1 (domain 2
+   ends at the apex, half of that step). Heading command 0, velocity command the end
+   keyframe's; stance hip / ALIP CoM heights the primitive's at its start (``match_height``)
+   plus ``hip_offset``.
+3. **Verdict** (``track_verdict``) at the tracked step's apex, T1 after the first touch-down
+   (the controller's phase 0.5 of the new step, whatever its touch-down timing; the record
+   at the fixed time T0 + T1 is kept under ``t_`` keys): not fallen (the environment's
+   health flags) and finite, exactly one touch-down so far with the swing foot now in
+   stance, the touch-down point within ``foot_tol`` of the target (horizontal), and the end
+   apex state - CoM position relative to the new stance-foot capsule centre and CoM velocity,
+   (x, y) - within one cell width of the primitive's own end apex (its end state on the full
+   model, ``end_com`` - ``target``, ``end_com_vel``) per axis (the phase-space cells'
+   margins, ``CandidateSpec`` sag/lat pos/vel margins: 0.04 / 0.02 m, 0.1 / 0.12 m/s).
 
 The module needs numpy, mujoco, jax and ``bttamp.control`` / ``bttamp.sim`` only (no casadi),
 so the MJX stage runs on a GPU node whose wheels have no casadi: ``tracking_inputs`` (host,
