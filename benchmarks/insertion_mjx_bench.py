@@ -11,10 +11,13 @@ bench with the same jitted policy (``run_host``); it prints each trial's final p
 plants, the outcome agreement and the times (``--json PATH`` writes them, with the build,
 compile and rollout wall times).
 
-Measured ``--policy``, CPU here (2 cores, load 25-31, nice 5), D-Sub, batch 2 (variants DE-9 and
-DA-15 in one rollout), ``--t-max 1.2``: build 11 s, compile 714 s wall (~100 CPU s; the XLA CPU
-compile of the vmapped scan of policy + ``mjx.step``), rollout 1000 steps in 21.7 s wall; both
-trials in Search at 1.2 s on both plants with the same Meet times (0.50, 0.52 s): agreement 2/2.
+Measured ``--policy``, CPU here (2 cores, load 25-36, nice 5), D-Sub, batch 2 (variants DE-9 and
+DA-15 in one rollout), ``--t-max 6``: build 19 s, compile 880 s wall (the XLA CPU compile of the
+vmapped scan of policy + ``mjx.step``; the whole process 164 CPU s), rollout 3000 steps in 82 s
+wall (27 ms per step for the batch); both trials inserted and removed on MJX and on the host
+(agreement 2/2), MJX search ends at 2.84 / 3.26 s against the host's 3.23 / 3.02 s (float32 MJX
+contacts move the located edges a little), unplug 0.91 s on both. ``--t-max 1.2``: compile 714 s
+wall, both in Search with the host's Meet times.
 GPU (the lead), a first check (BNC, 50 trials): ``scripts/gpu_run.sh python3
 benchmarks/insertion_mjx_bench.py --policy --category bnc --batch 50 --t-max 20 --no-host
 --json $OUT/insertion_mjx_policy_bnc.json``; the full Table 5.4: ``configs/insertion_mjx_gpu.yaml``.
