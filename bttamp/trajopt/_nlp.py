@@ -2,14 +2,97 @@
 
 Keeping names lets a failed solve say *which* constraint group is violated (STYLE.md habit 11)
 and lets callers unpack a solution by block name.
+
+``NLPBuilder.lagrangian_hessian`` assembles IPOPT's Lagrangian Hessian from the expanded graph
+of most groups plus per-stage blocks (one small Function per stage point, e.g. the Hessian of
+one knot's dynamics rows), and ``compiled`` turns such a small Function into C compiled by the
+system compiler, cached on disk: the whole NLP is too large to compile (hundreds of MB of C),
+one stage point's block is not.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import os
+import pathlib
+import shutil
+import subprocess
+import warnings
+from typing import NamedTuple
+
 import casadi as ca
 import numpy as np
 
-__all__ = ["NLPBuilder"]
+__all__ = ["NLPBuilder", "StageBlock", "compiled", "CACHE_DIR"]
+
+# compiled casadi Functions, keyed by a hash of their C code and the compiler flags
+CACHE_DIR = pathlib.Path(os.environ.get("BTTAMP_CACHE", "~/.cache/bttamp")).expanduser() / "casadi"
+
+
+class StageBlock(NamedTuple):
+    """The Lagrangian-Hessian contribution of one constraint group, stage point by stage point.
+
+    The group's rows are ``r`` per stage point, stage-major (the ``vec`` of an (r, P) map
+    output); ``fn(z, lam) -> (nz, nz)`` upper triangle of the Hessian of ``lam . g_k(z)`` in
+    the stage variables ``z`` (nz,), whose positions in the NLP vector are ``z_index[:, k]``
+    (``fn(z, lam, data[:, k])`` when the stage points differ by constants).
+    """
+
+    group: str  # constraint group name (NLPBuilder.constrain)
+    fn: ca.Function  # (z (nz,), lam (r,)[, data (m,)]) -> (nz, nz) triu Hessian block
+    z_index: np.ndarray  # (nz, P) int, NLP-vector positions of each stage point's z
+    data: np.ndarray | None = None  # (m, P) constants of each stage point (fn's third input)
+
+
+def compiled(fn: ca.Function, flags: tuple[str, ...] = ("-O1",), cache=None) -> ca.Function:
+    """``fn`` as C compiled by the system compiler (``$CC`` or gcc), loaded as a casadi external.
+
+    The shared library is cached under ``cache`` (default ``CACHE_DIR``: ``$BTTAMP_CACHE`` or
+    ``~/.cache/bttamp``, ``casadi/``) by a hash of the generated code and the flags, and built
+    under a file lock (parallel workers compile it once). Without a working compiler this warns
+    and returns ``fn`` itself (the same values, evaluated by casadi's virtual machine).
+    """
+    cc = shutil.which(os.environ.get("CC", "gcc"))
+    if cc is None:
+        warnings.warn(f"compiled({fn.name()}): no C compiler found (CC / gcc); casadi's virtual "
+                      "machine evaluates it instead (slower, same values)", stacklevel=2)  # fmt: skip
+        return fn
+    folder = pathlib.Path(cache or CACHE_DIR)
+    folder.mkdir(parents=True, exist_ok=True)
+    name = fn.name()
+    cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    cg.add(fn)
+    code = cg.dump()
+    key = hashlib.sha256((code + "|" + " ".join(flags)).encode()).hexdigest()[:16]
+    lib = folder / f"{name}_{key}.so"
+    if not lib.exists():
+        with _locked(folder / f"{name}_{key}.lock"):
+            if not lib.exists():  # another process may have built it meanwhile
+                src, tmp = folder / f"{name}_{key}.c", folder / f"{name}_{key}.{os.getpid()}.so"
+                src.write_text(code)
+                run = subprocess.run([cc, "-shared", "-fPIC", *flags, str(src), "-o", str(tmp)],
+                                     capture_output=True, text=True)  # fmt: skip
+                src.unlink(missing_ok=True)
+                if run.returncode != 0:
+                    tmp.unlink(missing_ok=True)
+                    warnings.warn(f"compiled({name}): {cc} failed ({run.stderr[-300:]}); casadi's "
+                                  "virtual machine evaluates it instead", stacklevel=2)  # fmt: skip
+                    return fn
+                os.replace(tmp, lib)
+    return ca.external(name, str(lib))
+
+
+@contextlib.contextmanager
+def _locked(path: pathlib.Path):
+    import fcntl
+
+    with open(path, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 class NLPBuilder:
@@ -60,6 +143,72 @@ class NLPBuilder:
             lbg=cat(self._g, 2),
             ubg=cat(self._g, 3),
         )
+
+    def lagrangian_hessian(
+        self,
+        built: dict,
+        skip: tuple[str, ...] = (),
+        constraints: bool = True,
+        blocks: tuple[StageBlock, ...] = (),
+    ) -> ca.Function:
+        """IPOPT's ``hess_lag``: the upper triangle of the Hessian of a partial Lagrangian.
+
+        ``sigma f(x, p) + sum_k lam_k g_k(x, p)`` over the constraint groups whose names do not
+        start with one of ``skip`` (all groups with ``skip=()``: the exact Hessian; none with
+        ``constraints=False``: the cost's alone). Leaving a group's curvature out changes
+        IPOPT's Newton steps, not the problem: the constraint rows and their Jacobian stay
+        exact, so a converged point satisfies the same constraints (a quasi-Newton Hessian,
+        e.g. the Gauss-Newton one of least squares).
+
+        ``blocks`` replace their groups' part of the graph by per-stage Hessian blocks (each
+        evaluated by a call of its ``fn``, e.g. a ``compiled`` one) added at their positions:
+        with the blocks' groups' exact curvature this is still the exact Hessian.
+
+        Args:
+          built: the dict of :meth:`build` (its ``nlp`` graph, MX).
+
+        Returns:
+          ``nlp_hess_l(x, p, lam_f, lam_g) -> hess_gamma_x_x``, (nx, nx) upper triangular,
+          expanded to SX (the form casadi's nlpsol takes as its ``hess_lag`` option).
+        """
+        d = built["nlp"]
+        x, p = d["x"], d.get("p", ca.MX.sym("p", 0))
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", d["g"].shape[0])
+        by_group = {b.group: b for b in blocks}
+        lag, i, offset = lam_f * d["f"], 0, {}
+        for name, e, _, _ in self._g:
+            n = e.shape[0]
+            offset[name] = (i, n)
+            if constraints and name not in by_group and not name.startswith(tuple(skip)):
+                lag += ca.dot(lam_g[i : i + n], e)
+            i += n
+        missing = sorted(set(by_group) - set(offset))
+        if missing:
+            raise ValueError(f"lagrangian_hessian: blocks name unknown constraint groups {missing}")
+        fun = ca.Function("lagrangian", [x, p, lam_f, lam_g], [lag]).expand()
+        nx = x.shape[0]
+        xs, ps = ca.SX.sym("x", nx), ca.SX.sym("p", p.shape[0])
+        lfs, lgs = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", lam_g.shape[0])
+        hess = ca.triu(ca.hessian(fun(xs, ps, lfs, lgs), xs)[0])
+        for b in blocks if constraints else ():
+            i0, n = offset[b.group]
+            P = b.z_index.shape[1]
+            r = n // P
+            if r * P != n or b.fn.size1_in(1) != r or b.fn.size1_in(0) != b.z_index.shape[0]:
+                raise ValueError(f"lagrangian_hessian: block {b.group!r} ({b.fn.name()}: z "
+                                 f"{b.fn.size_in(0)}, lam {b.fn.size_in(1)}) does not fit its "
+                                 f"{n} rows over {P} stage points")  # fmt: skip
+            rows, cols = b.fn.sparsity_out(0).get_triplet()
+            rows, cols = np.asarray(rows), np.asarray(cols)
+            for k in range(P):
+                zi = b.z_index[:, k]
+                args = [xs[zi.tolist()], lgs[i0 + k * r : i0 + (k + 1) * r]]
+                hk = b.fn(*args, *([] if b.data is None else [ca.DM(b.data[:, k])]))
+                gi, gj = zi[rows], zi[cols]
+                hess += ca.SX.triplet(np.minimum(gi, gj).tolist(), np.maximum(gi, gj).tolist(),
+                                      hk.nz[:], nx, nx)  # fmt: skip
+        return ca.Function("nlp_hess_l", [xs, ps, lfs, lgs], [hess],
+                           ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])  # fmt: skip
 
     def pack(self, values: dict[str, np.ndarray]) -> np.ndarray:
         """Flattens named blocks (missing blocks are zero) into the x vector."""

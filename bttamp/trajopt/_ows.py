@@ -107,7 +107,7 @@ from bttamp.trajopt._collocation import (
     mesh_times,
     quadrature_weights,
 )
-from bttamp.trajopt._nlp import NLPBuilder
+from bttamp.trajopt._nlp import NLPBuilder, StageBlock, compiled
 
 __all__ = ["OWSConfig", "Keyframe", "Transition", "OWSSolution", "OWSProblem", "TABLES"]
 
@@ -160,6 +160,15 @@ class OWSConfig:
     guess_forces: bool = False
     warm_mu_init: float = 1e-3  # IPOPT mu_init of warm-started solves (cold: IPOPT's 0.1)
     ipopt_extra: tuple[tuple[str, object], ...] = ()  # further IPOPT options (name, value)
+    # constraint groups (name prefixes, e.g. "dynamics") whose curvature IPOPT's Lagrangian
+    # Hessian leaves out (NLPBuilder.lagrangian_hessian; () is the exact Hessian): the rows and
+    # their Jacobian stay exact, only the Newton steps change (module docstring, session 4)
+    hessian_skip: tuple[str, ...] = ()
+    # how IPOPT's Lagrangian Hessian is evaluated (the same matrix each way): "graph", casadi's
+    # Hessian of the expanded NLP; "blocks", the dynamics rows' part as one Hessian block per
+    # stage point (StageBlock) through casadi's virtual machine; "compiled", those blocks as C
+    # (system gcc, cached in ~/.cache/bttamp/casadi; falls back to "blocks" with a warning)
+    stage_hessian: str = "graph"
     # Apex swing-foot pose (``OWSProblem._swing_apex``): at both keyframes the swing foot is
     # mid-swing, its toe and heel swing_apex_height above the ground (m, lowest capsule point)
     # and its centre within swing_apex_box = (|dx|, |dy|) m of the stance-foot centre. Off,
@@ -178,6 +187,9 @@ class OWSConfig:
             raise ValueError("OWSConfig.n_intervals must be >= 2")
         if self.collision_substeps < 0:
             raise ValueError("OWSConfig.collision_substeps must be >= 0")
+        if self.stage_hessian not in ("graph", "blocks", "compiled"):
+            raise ValueError(f"OWSConfig.stage_hessian: expected 'graph', 'blocks' or 'compiled', "
+                             f"got {self.stage_hessian!r}")  # fmt: skip
         if self.termination not in ("optimal", "feasible"):
             raise ValueError(
                 f"OWSConfig.termination: expected 'optimal' or 'feasible', got {self.termination!r}"
@@ -302,6 +314,8 @@ class OWSProblem:
         self._graphs: dict[str, tuple] = {}
         self._callbacks: dict[tuple, _StallStop] = {}
         self._ik_cache: dict[tuple, tuple] = {}
+        self._hessians: dict[str, ca.Function] = {}
+        self._stage_hessians: dict[str, ca.Function] = {}
 
     # ------------------------------------------------------------------ NLP construction
     def _bounds(self):
@@ -514,6 +528,17 @@ class OWSProblem:
         nlp, built, F = self._graph(stance)
         opts = self.ipopt_options(warm)
         c = self.config
+        if c.hessian_skip or c.stage_hessian != "graph":  # built once per stance
+            if stance not in self._hessians:
+                blocks = (
+                    ()
+                    if c.stage_hessian == "graph"
+                    else (self._dynamics_blocks(nlp, stance) + self._between_blocks(nlp))
+                )
+                self._hessians[stance] = nlp.lagrangian_hessian(
+                    built, skip=c.hessian_skip, blocks=blocks
+                )
+            opts["hess_lag"] = self._hessians[stance]
         if c.stall_iter > 0:
             cb = _StallStop.__new__(_StallStop)
             cb.nx = F.sparsity_in(0).numel()
@@ -523,6 +548,88 @@ class OWSProblem:
             opts["iteration_callback"] = cb
         solver = ca.nlpsol(f"ows_{stance}{'_warm' * warm}", "ipopt", F, opts)
         return solver, nlp, built
+
+    def _dynamics_blocks(self, nlp: NLPBuilder, stance: str) -> tuple[StageBlock, ...]:
+        """The dynamics rows' Lagrangian Hessian, one block per stage point and domain.
+
+        A block is the upper triangle of the Hessian of ``lam . dynamics_k`` (eq. 3.5's
+        dynamics, stance and rod acceleration rows: nv + N_CONTACT + N_LOOP) in the stage's
+        NLP variables z = (q, v, a, U, LC, LL) (the scaled torques and multipliers of
+        ``_domain``); with ``stage_hessian="compiled"`` it is C (``compiled``).
+        """
+        fns, nx = self.fns, sum(v[1].numel() for v in nlp._vars)
+        idx = nlp.unpack(np.arange(nx))
+        lim, mg = ca.DM(fns.actuator_limit), self.mass * 9.81
+        out = []
+        for j, leg in enumerate((stance, _other(stance))):
+            if leg not in self._stage_hessians:
+                z = ca.SX.sym("z", 3 * fns.nv + fns.nu + N_CONTACT + N_LOOP)
+                q, v, a = z[: fns.nq], z[fns.nq : fns.nq + fns.nv], z[fns.nq + fns.nv :][: fns.nv]
+                rest = z[fns.nq + 2 * fns.nv :]
+                U, LC, LL = rest[: fns.nu], rest[fns.nu : fns.nu + N_CONTACT], rest[-N_LOOP:]
+                res = fns.dynamics[leg](q, v, a, lim * U, mg * LC, 100.0 * LL)
+                lam = ca.SX.sym("lam", res.shape[0])
+                H = ca.triu(ca.hessian(ca.dot(lam, res), z)[0])
+                fn = ca.Function(f"ows_dynamics_hessian_{leg}", [z, lam], [H])
+                self._stage_hessians[leg] = (
+                    compiled(fn) if self.config.stage_hessian == "compiled" else fn
+                )
+            z_index = np.vstack([idx[f"{k}{j}"] for k in ("q", "v", "a", "u", "lc", "ll")])
+            out.append(StageBlock(f"dynamics{j}", self._stage_hessians[leg], z_index))
+        return tuple(out)
+
+    def _between_blocks(self, nlp: NLPBuilder) -> tuple[StageBlock, ...]:
+        """The between-knot self-collision rows' Hessian (eq. 3.7 on the Hermite cubic), one
+        block per point, by the chain rule through the cubic.
+
+        A point is ``q_s = c0 q_0 + c1 h v_0 + c2 q_1 + c3 h v_1`` (``_between_knots``,
+        h = T / N) of the interval's knot variables z = (q_0, v_0, q_1, v_1, T); with
+        ``L(q) = lam . collision(q)``, the Hessian in z is ``A^T L_qq A`` (A = dq_s/dz) plus
+        ``L_q`` times the only second derivatives of q_s, d^2 q_s / (dv dT) = c1/N or c3/N.
+        casadi's Hessian of the composed graph differentiates through the 73 variables
+        (107 k instructions per point, 41 % of the whole Lagrangian Hessian); this one
+        differentiates the 18 of q once (about a quarter of that), and gives the same matrix.
+        """
+        fns, c, tau = self.fns, self.config, self.table.tau
+        n_sub, N, k = c.collision_substeps, c.n_intervals, len(tau) - 1
+        if n_sub == 0:
+            return ()
+        nq = fns.nq
+        z = ca.SX.sym("z", 4 * nq + 1)
+        cf = ca.SX.sym("c", 4)
+        q0, v0, q1, v1, T = z[:nq], z[nq : 2 * nq], z[2 * nq : 3 * nq], z[3 * nq : 4 * nq], z[-1]
+        h = T / N
+        qs = cf[0] * q0 + cf[1] * h * v0 + cf[2] * q1 + cf[3] * h * v1
+        lam = ca.SX.sym("lam", len(c.collision_pairs))
+        qt = ca.SX.sym("q", nq)
+        Lqq, Lq = ca.hessian(ca.dot(lam, fns.collision(qt)), qt)
+        Lq, Lqq = ca.substitute([Lq, Lqq], [qt], [qs])
+        A = ca.jacobian(qs, z)  # (nq, 4 nq + 1)
+        H = A.T @ Lqq @ A
+        dT = ca.SX.zeros(4 * nq + 1, 4 * nq + 1)  # L_q . d^2 q_s / dz^2: the (v, T) entries
+        dT[nq : 2 * nq, -1] = cf[1] / N * Lq
+        dT[3 * nq : 4 * nq, -1] = cf[3] / N * Lq
+        H = ca.triu(H + dT + dT.T)
+        fn = ca.Function("ows_between_collision_hessian", [z, lam, cf], [H])
+        s = np.concatenate(
+            [np.linspace(a, b, n_sub + 2)[1:-1] for a, b in zip(tau[:-1], tau[1:], strict=True)]
+        )
+        coef = np.stack([2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2,
+                         s**3 - s**2])  # fmt: skip
+        idx = nlp.unpack(np.arange(sum(v[1].numel() for v in nlp._vars)))
+        out = []
+        for j in range(2):
+            Q, V, Tj = idx[f"q{j}"], idx[f"v{j}"], idx[f"T{j}"].ravel()
+            cols, data = [], []
+            for i in range(N):
+                zi = np.concatenate([Q[:, i * k], V[:, i * k], Q[:, (i + 1) * k],
+                                     V[:, (i + 1) * k], Tj])  # fmt: skip
+                for m in range(s.size):
+                    cols.append(zi)
+                    data.append(coef[:, m])
+            out.append(StageBlock(f"self_collision_between{j}", fn, np.stack(cols, axis=1),
+                                  np.stack(data, axis=1)))  # fmt: skip
+        return tuple(out)
 
     def solver(self, stance: str, warm: bool = False):
         """The (cached) casadi solver, builder and bounds for initial stance ``stance``.

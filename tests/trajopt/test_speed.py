@@ -1,0 +1,112 @@
+"""The faster Lagrangian Hessian of the OWS NLP: per-stage blocks and compiled stage functions.
+
+Checked against the definition (second derivatives of lam . g of the NLP's own constraint
+graph, by central finite differences) and against casadi's Hessian of the whole graph on a
+small NLP; no test compiles the NLP-sized blocks (minutes of gcc), only a tiny function.
+"""
+
+import shutil
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from bttamp.trajopt._nlp import NLPBuilder, StageBlock, compiled
+
+
+def _toy(P=4):
+    """A small NLP: X (3, P), a nonlinear stage constraint mapped over P stages, one coupling."""
+    nlp = NLPBuilder()
+    X = nlp.variable("x", (3, P))
+    y = nlp.variable("y", (2, 1))
+    z = ca.SX.sym("z", 3)
+    c = ca.SX.sym("c")
+    g = ca.vertcat(ca.sin(z[0]) * z[1] ** 2, c * z[0] * z[2] + ca.exp(z[1] * z[2]))
+    stage = ca.Function("stage", [z, c], [g])
+    data = np.linspace(0.5, 2.0, P)[None, :]
+    nlp.constrain("coupling", ca.sumsqr(y) * X[0, 0] - y[0] * X[2, -1])
+    nlp.constrain("stage", stage.map(P)(X, ca.DM(data)))
+    built = nlp.build(ca.sumsqr(X) + y[1] ** 4)
+    lam = ca.SX.sym("lam", 2)
+    H = ca.triu(ca.hessian(ca.dot(lam, g), z)[0])
+    hfn = ca.Function("stage_hess", [z, lam, c], [H])
+    z_index = nlp.unpack(np.arange(3 * P + 2))["x"]
+    return nlp, built, StageBlock("stage", hfn, z_index, data)
+
+
+def test_stage_blocks_give_the_graph_hessian():
+    nlp, built, block = _toy()
+    exact = nlp.lagrangian_hessian(built)
+    blocks = nlp.lagrangian_hessian(built, blocks=(block,))
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        x, lg = rng.normal(size=14), rng.normal(size=9)
+        a, b = exact(x, [], 0.7, lg), blocks(x, [], 0.7, lg)
+        np.testing.assert_allclose(np.array(a), np.array(b), atol=1e-12)
+    # leaving the group out removes exactly the blocks' part
+    part = nlp.lagrangian_hessian(built, skip=("stage",))
+    x, lg = rng.normal(size=14), rng.normal(size=9)
+    diff = np.array(exact(x, [], 0.7, lg) - part(x, [], 0.7, lg))
+    lg[0] = 0.0  # the coupling row
+    only = nlp.lagrangian_hessian(built, constraints=True, blocks=(block,))(x, [], 0.0, lg)
+    np.testing.assert_allclose(diff, np.array(only), atol=1e-12)
+    bad = block._replace(group="nope")
+    with pytest.raises(ValueError, match="nope"):
+        nlp.lagrangian_hessian(built, blocks=(bad,))
+
+
+def _fd_curvature(F, x, p, lam, d, eps=1e-4):
+    """d . Hess(lam . g(x)) . d by central differences of the NLP's own g."""
+    phi = lambda t: float(lam @ np.array(F(x + t * d, p)[1]).ravel())
+    return (phi(eps) - 2 * phi(0.0) + phi(-eps)) / eps**2
+
+
+@pytest.mark.parametrize("group", ["dynamics0", "dynamics1", "self_collision_between1"])
+def test_ows_blocks_are_the_curvature_of_their_rows(ows_problem, nominal_solved, group):
+    """Each block (stage point k) against finite differences of lam . g of the NLP graph with
+    lam on that stage point's rows of the group only, along random directions in its z."""
+    sol, _ = nominal_solved
+    prob = ows_problem
+    nlp, built, F = prob._graph("left")
+    blocks = prob._dynamics_blocks(nlp, "left") + prob._between_blocks(nlp)
+    (block,) = [b for b in blocks if b.group == group]
+    offset = 0
+    for name, e, _, _ in nlp._g:
+        if name == group:
+            break
+        offset += e.shape[0]
+    r = block.fn.size1_in(1)
+    rng = np.random.default_rng(11)
+    x, p = sol.x, np.r_[(0.0, -0.05, 0.5, 0.0, 0.0, 0.05, 0.5, 0.0, 0.3, -0.27)]
+    for k in (0, block.z_index.shape[1] - 1):
+        lam = np.zeros(built["lbg"].size)
+        lam[offset + k * r : offset + (k + 1) * r] = rng.normal(size=r)
+        dz = rng.normal(size=block.z_index.shape[0])
+        d = np.zeros_like(x)
+        d[block.z_index[:, k]] = dz
+        args = [x[block.z_index[:, k]], lam[offset + k * r : offset + (k + 1) * r]]
+        if block.data is not None:
+            args.append(block.data[:, k])
+        H = np.array(block.fn(*args))
+        quad = dz @ (H + H.T - np.diag(np.diag(H))) @ dz
+        fd = _fd_curvature(F, x, p, lam, d)
+        assert quad == pytest.approx(fd, rel=2e-3, abs=1e-3 * (1 + abs(fd)))
+
+
+def test_compiled_function_matches_and_is_cached(tmp_path, monkeypatch):
+    z = ca.SX.sym("z", 3)
+    fn = ca.Function("tiny_speed_test", [z], [ca.vertcat(ca.sin(z[0]) * z[1], z[2] ** 3)])
+    if shutil.which("gcc") is None:
+        pytest.skip("no gcc here")
+    ext = compiled(fn, cache=tmp_path)
+    x = np.array([0.3, -1.2, 2.0])
+    np.testing.assert_array_equal(np.array(ext(x)), np.array(fn(x)))
+    libs = sorted(tmp_path.glob("*.so"))
+    assert len(libs) == 1
+    stamp = libs[0].stat().st_mtime_ns
+    compiled(fn, cache=tmp_path)  # the cached library: not rebuilt
+    assert libs[0].stat().st_mtime_ns == stamp and len(list(tmp_path.glob("*.so"))) == 1
+    monkeypatch.setenv("CC", "no-such-compiler-bttamp")
+    with pytest.warns(UserWarning, match="no C compiler"):
+        same = compiled(fn, cache=tmp_path / "other")
+    assert same is fn
