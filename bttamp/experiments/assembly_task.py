@@ -53,6 +53,7 @@ which alone does not fix the case in a one-off check.
 
 from __future__ import annotations
 
+import os
 import resource
 import time
 from typing import Literal
@@ -80,6 +81,8 @@ class Config(ExperimentConfig):
     planning_timeout: float = 30.0  # s
     plugging: Literal["bench", "arm"] = "arm"  # contact on the arm (locks 'none'), else bench
     fault_repeats: int = 2  # failures of coupling_fault / stuck_plug (the trees retry twice)
+    perception: Literal["sim", "fiducial"] = "sim"  # module/port poses: sim state + sampled
+    # error, or the module's ArUco marker on the wrist camera (needs MUJOCO_GL=egl)
 
 
 def _check(cfg: Config) -> None:
@@ -88,6 +91,9 @@ def _check(cfg: Config) -> None:
     bad = [f for f in cfg.faults if f not in FAULTS]
     if bad:
         raise ValueError(f"assembly_task: faults {bad} unknown; known {list(FAULTS)}")
+    if cfg.perception == "fiducial" and os.environ.get("MUJOCO_GL") not in ("egl", "osmesa"):
+        raise ValueError("assembly_task: perception 'fiducial' renders the wrist camera: set "
+                         "MUJOCO_GL=egl (or osmesa)")  # fmt: skip
     cats = [c for c in cfg.connectors if c not in ac.CATEGORIES]
     if cats or len(set(cfg.connectors)) != len(cfg.connectors):
         raise ValueError(f"assembly_task: connectors must be distinct of {ac.CATEGORIES}, "
@@ -160,6 +166,7 @@ def run_trial(cfg: Config, seed: int) -> dict:
     if "stuck_plug" in cfg.faults and n:
         inject_fault(world, "stuck", f"storage_port{min(1, n - 1)}", cfg.fault_repeats)
     world.plugging = cfg.plugging
+    world.perception = cfg.perception
     if cfg.plugging == "arm":
         set_connector_friction(world)
 

@@ -35,7 +35,10 @@ Supported: locks "none" (D-Sub, IEC, HDMI). "twist" (BNC) and "tab" (RJ45) stay 
   1.5 rad/s (wrist rate limit 1.12 rad/s: "turn blocked"; ``turn_speed`` 0.8 on the arm);
   at 0.8 rad/s the unlock turns the full 90 deg, but from 35 deg on the plug tilts in the
   pads (0.35/0.44 rad roll/pitch, the friction grasp pivots about the finger axis under 5-10 N
-  lateral force) and the extraction stalls at 19 N ("still locked").
+  lateral force) and the extraction stalls at 19 N ("still locked"). At 0.3 rad/s the same
+  from 17 deg on: the unlock's z force loop (1.8 N press) chases a pull on the sleeve and
+  drives the TCP 20 mm down the handle while the plug tilts; the bench's rigid hand does
+  not let the plug pivot.
 """
 
 from __future__ import annotations

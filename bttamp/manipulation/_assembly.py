@@ -12,7 +12,7 @@ as ``world.bench``.
 | ``DetachTool`` | tool over its dock, down to 2 mm above the rails, unlock, up | path collides |
 | ``LocateRack`` | re-measures the rack frame from its fiducial (the marker site's pose) | - |
 | ``DriveNuts`` | ``NutDriver`` on every stud of a location (unfasten: nuts to the tray; fasten: fetch loose nuts) | as ``NutDriver`` |
-| ``DetectObject`` | perception of an object (pose into the frame store) or a port (new port-pose estimate) | unknown name |
+| ``DetectObject`` | perception of an object (pose into the frame store) or a port (new port-pose estimate); ``world.perception == "fiducial"``: the module's ArUco marker in one wrist-camera image from a view pose (``locate_module``), ports from it and the module's CAD | unknown name, marker not in view |
 | ``PickObject`` | the 2F-85 on the object's grasp site, close, lift | empty grasp, collision |
 | ``PlaceObject`` | carry so that the object lands on a location (grasp offset measured), open, up | collision |
 | ``ReseatConnector`` | (arm) the held plug slid/tilted in the fingers past ``_arm_insertion.RESEAT_SLIP``/``RESEAT_TILT``: back into its storage port, let go, grasp it again; else nothing | the re-insertion into storage failed |
@@ -32,7 +32,13 @@ at its seated pose (``arm_connectors.insert_offset``; bayonets twisted) and stay
 the world's physics. The plug is not carried by the world's gripper in between.
 
 Object poses come from the simulation state (the stand-in for the keypoint and fiducial
-perception of §5.4); the port-pose estimate has a sampled error (``BenchBridge``).
+perception of §5.4) and the port-pose estimate has a sampled error (``BenchBridge``), unless
+``world.perception == "fiducial"``: then DetectObject measures the module from its ArUco
+marker (OpenCV on a rendered wrist-camera image, needs ``MUJOCO_GL=egl``) and each port
+estimate is that module pose times the port's pose in the module's CAD, its error the
+measured one (CPU here: module 0.2 mm, ports 0.1 mm sideways and 0.2-0.3 mm in depth, 1-1.4
+mrad). An injected ``failed_insertion`` estimate still takes precedence. The plug pose in the
+fingers is re-measured from the sim state before each insertion (in-hand keypoints).
 """
 
 from __future__ import annotations
@@ -282,7 +288,7 @@ class DriveNuts(NutDriver):
 
 
 @register
-class DetectObject(Skill):
+class DetectObject(_Task):
     NAME = "DetectObject"
     DESCRIPTION = "perceive an object (pose into the frame store) or a port (pose estimate)"
     PORTS = (_I("object", _S, None, "KB name of a module, connector or port"),)
@@ -290,13 +296,83 @@ class DetectObject(Skill):
     def run(self):
         w, b = self.world, _binding(self)
         name = self.get("object")
+        fiducial = getattr(w, "perception", "sim") == "fiducial"
         if name == b.module:
-            w.frames.add_frame(name, _body_T(w, K.MODULE), stamp=w.time)
+            T = (yield from locate_module(self)) if fiducial else _body_T(w, K.MODULE)
+            w.frames.add_frame(name, T, stamp=w.time)
         elif name in b.ports:
-            w.bench.perceive(name)
+            if fiducial and name not in w.bench.faults:  # an injected fault takes precedence
+                w.bench.errors[name] = yield from port_estimate_error(self, b.ports[name])
+            else:
+                w.bench.perceive(name)
         elif name not in b.connectors:
             raise SkillError(f"nothing to detect for {name!r}")
         yield from self.wait(0.05)
+
+
+def _in_module(model, T_local_of, name: str) -> np.ndarray:
+    """(4, 4) pose of a site or body ``name`` in the module body's frame, from the model's
+    local poses (the module's CAD), composed up the body tree."""
+    if T_local_of == "site":
+        i = model.site(name).id
+        T, body = _pq_T(model.site_pos[i], model.site_quat[i]), int(model.site_bodyid[i])
+    else:
+        T, body = np.eye(4), model.body(name).id
+    mod = model.body(K.MODULE).id
+    while body != mod:
+        if body == 0:
+            raise SkillError(f"{name!r} is not part of the module")
+        T = _pq_T(model.body_pos[body], model.body_quat[body]) @ T
+        body = int(model.body_parentid[body])
+    return T
+
+
+def _pq_T(p, q) -> np.ndarray:
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(q, float))
+    return se3(np.asarray(p, float), R.reshape(3, 3))
+
+
+VIEW_STANDOFF = 0.25  # m, wrist camera to the module's marker for the fiducial view
+
+
+def locate_module(skill, standoff: float = VIEW_STANDOFF):
+    """Generator: the module's pose from its ArUco marker (§5.4's fiducial perception): the
+    wrist camera is moved ``standoff`` m over the marker's believed pose (the frame store's
+    module frame, else the scene's survey pose) facing it, one image is taken, the marker is
+    detected (OpenCV, ``_fiducials``) and the module frame follows from the marker's pose in
+    the module (the CAD). Returns the (4, 4) world pose through ``StopIteration.value``."""
+    from bttamp.manipulation._skills_vision import camera, detect, goal_marker_pose
+
+    w = skill.world
+    T_mm = _in_module(w.model, "site", "marker_module")
+    name = _binding(skill).module
+    # not surveyed yet: the scene's layout stands in for the survey
+    T_prior = w.frames.world(name) if w.frames.has_frame(name) else _body_T(w, K.MODULE)
+    cam = camera(w)
+    T_tcp_cam = np.linalg.inv(w.tcp_pose()) @ cam.pose(w.data)
+    T_cam = T_prior @ T_mm @ np.linalg.inv(goal_marker_pose(standoff))
+    held = getattr(w, "held", None)  # a plug in the fingers moves with the hand
+    yield from skill.move(T_cam @ np.linalg.inv(T_tcp_cam), allow=(held.body,) if held else ())
+    yield from skill.wait(0.3)
+    cam, det = detect(w, K.MARKER_IDS["module"])
+    if det is None:
+        raise SkillError(f"module marker {K.MARKER_IDS['module']} not in view")
+    return cam.pose(w.data) @ det.T_cam_marker @ np.linalg.inv(T_mm)
+
+
+def port_estimate_error(skill, port_body: str):
+    """Generator: the port-pose estimate from the module's fiducial (``locate_module``) and the
+    port's pose in the module (the CAD); returns its error (6,) against the true port (the
+    sim state, which only scores it): position m in the port frame, rotation rad."""
+    from bttamp.manipulation._trajectory import so3_log
+
+    w = skill.world
+    T_mod = yield from locate_module(skill)
+    w.frames.add_frame(_binding(skill).module, T_mod, stamp=w.time)
+    T_est = T_mod @ _in_module(w.model, "body", port_body)
+    E = np.linalg.inv(T_est) @ _body_T(w, port_body)  # true = estimate (+) error
+    return np.r_[E[:3, 3], so3_log(E[:3, :3])]
 
 
 @register

@@ -325,3 +325,34 @@ def test_the_planning_executors_init_tree_runs_on_these_skills(world):
     assert tick_until_done(host, world, 10.0) == bt.SUCCESS
     np.testing.assert_allclose(world.q, K.HOME_Q, atol=world.limits.settle_tol)
     assert np.linalg.norm(world.wrench()[:3]) < 0.05  # ZeroForceTorque ran
+
+
+@GL
+def test_detect_object_with_fiducial_perception_measures_the_module_and_its_ports(kin):
+    """``perception: fiducial``: DetectObject finds the module from its ArUco marker in one
+    wrist-camera image taken from a view pose over the marker's prior (the scene layout), and
+    a port estimate is that module pose times the port's pose in the module's CAD. Checked
+    against the simulation's true poses: module and port within 1 mm; the recorded port error
+    is the estimate's offset from the true port by its definition; an injected fault estimate
+    (30 mm) takes precedence over the measurement."""
+    from bttamp.manipulation import _assembly as asm
+
+    w = ArmWorld(make_arm_scene(ArmSceneConfig(tool_in_hand=K.GRIPPER)), kin)
+    w.advance(0.1)
+    w.binding = asm.AssemblyBinding.default(["dsub", "iec"])
+    w.bench = asm.BenchBridge(w.scene.cfg.geometries(), 1e-3, np.random.default_rng(0))
+    w.perception = "fiducial"
+    w.bench.faults["module_port1"] = 0.03
+    s, tree = run(w, '<Sequence><DetectObject object="module_a"/>'
+                  '<DetectObject object="module_port0"/><DetectObject object="module_port1"/>'
+                  "</Sequence>", 30.0)  # fmt: skip
+    assert s == bt.SUCCESS, tree.blackboard["reason"]
+    T_mod = w.frames.world("module_a")
+    dp, da = pose_error(T_mod, asm._body_T(w, K.MODULE))
+    assert dp < 1e-3 and da < math.radians(0.5), (dp, math.degrees(da))
+    T_true = asm._body_T(w, "port_dsub")
+    T_est = T_mod @ asm._in_module(w.model, "body", "port_dsub")
+    err = w.bench.errors["module_port0"]
+    assert np.linalg.norm(err[:3]) < 1e-3, err
+    np.testing.assert_allclose(T_est[:3, :3] @ err[:3], T_true[:3, 3] - T_est[:3, 3], atol=1e-9)
+    assert np.linalg.norm(w.bench.errors["module_port1"][:3]) == pytest.approx(0.03)
