@@ -13,3 +13,4 @@ tick: 0.01                     # s per executor tick
 max_replans: 3
 plugging: arm                  # arm: the fingers carry the plug, contact on the arm (D-Sub, IEC; BNC's twist lock on the bench); bench: all on the bench
 fault_repeats: 2               # coupling_fault / stuck_plug fail this many attempts (the trees retry twice: the executor replans)
+perception: sim                # sim: poses from the sim state, sampled port error; fiducial: the module's ArUco marker on the wrist camera (MUJOCO_GL=egl)
