@@ -5,6 +5,13 @@
 # of 64. Other speeds / laws: 'speeds=[0.0,1.0]' chunk_size=128 (one batch), or
 # walking.law=passivity (use another run=). The big version for one GPU (0 / 0.5 / 1.0 m/s x
 # magnitudes 0.1-0.5 x 64 phases x 4 seeds): configs/push_walking_gpu.yaml.
+# Measured (session 4, CPU here, 2 cores at load 20-30; run=s4_pd_v05, 260 s CPU user+sys):
+# 29 / 64 survive (45 %, Wilson 95 % 34-57 %), 27 / 64 also back within 0.1 m/s of the command.
+# Step 6 is always a right-stance step, so 90 deg pushes toward the swing foot and 270 deg toward
+# the stance foot: 90 deg 24 / 32 (every fall pushed after the footstep freeze, controller phase
+# >= 0.865, or early in the next step); 270 deg 5 / 32 (up only when pushed at controller phase
+# >= 0.77); falls come 0.9-1.3 s (2-3 steps) after the push. Same trials with step_width 0.26:
+# 37 / 64 (270 deg 13 / 32); with speed_integral_gain 0 (270 deg only, 16): 10 / 16.
 experiment: push_demo
 run: walking
 controller: walking
