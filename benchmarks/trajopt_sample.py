@@ -38,6 +38,8 @@ def sample(rows) -> list[int]:
 
 
 def _value(v: str):
+    if v in ("True", "False"):
+        return v == "True"
     for f in (int, float):
         try:
             return f(v)
@@ -63,6 +65,7 @@ def main(argv=None) -> dict:
     extra = tuple((k, _value(v)) for k, v in (s.split("=", 1) for s in a.ipopt))
     fields = {k: _value(v) for k, v in (s.split("=", 1) for s in a.set)}
     ows = dataclasses.replace(ows_config(cfg), ipopt_extra=extra, **fields)
+    load0 = os.getloadavg()
     c0 = time.process_time()
     prob = OWSProblem(ows)
     prob.solver("left")
@@ -91,7 +94,8 @@ def main(argv=None) -> dict:
         "n": len(cpu), "cpu_mean_s": float(cpu.mean()), "cpu_total_s": float(cpu.sum()),
         "iterations_mean": float(np.mean(out["iter"])), "agree": int(np.sum(out["agree"])),
         "feasible": int(np.sum(out["feasible"])), "hess_s": float(np.sum(out["hess"])),
-        "jac_s": float(np.sum(out["jac"])), "load": os.getloadavg(),
+        "jac_s": float(np.sum(out["jac"])), "load_start": load0, "load": os.getloadavg(),
+        "build_cpu_s": build,
     }  # fmt: skip
     print(res, flush=True)
     return res

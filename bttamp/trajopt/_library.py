@@ -91,8 +91,16 @@ def _params(tr) -> np.ndarray:
                            tr.step]).astype(float)  # fmt: skip
 
 
+def _config_key(config: OWSConfig) -> str:
+    """``repr(config)`` without the settings that only change how the Hessian is evaluated
+    (``stage_hessian``: the same matrix) and without ``hessian_skip`` when it is empty (the
+    exact Hessian): sweeps solved before these fields existed keep their fingerprint."""
+    text = repr(config).replace(f", stage_hessian={config.stage_hessian!r}", "")
+    return text.replace(", hessian_skip=()", "")
+
+
 def _fingerprint(cands: Sequence[Candidate], config: OWSConfig, chunk_size: int, retry) -> str:
-    h = hashlib.sha256(f"v{_CHUNK_FORMAT}|{chunk_size}|{retry}|{config!r}".encode())
+    h = hashlib.sha256(f"v{_CHUNK_FORMAT}|{chunk_size}|{retry}|{_config_key(config)}".encode())
     for c in cands:
         h.update(repr((c.family, c.index, tuple(_params(c.transition)), c.transition.stance,
                        c.tse_reason)).encode())  # fmt: skip

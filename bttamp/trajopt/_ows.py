@@ -315,7 +315,7 @@ class OWSProblem:
         self._callbacks: dict[tuple, _StallStop] = {}
         self._ik_cache: dict[tuple, tuple] = {}
         self._hessians: dict[str, ca.Function] = {}
-        self._stage_hessians: dict[str, ca.Function] = {}
+        self._stage_hessians: dict = {}  # leg -> dynamics block fn; "between" -> blocks
 
     # ------------------------------------------------------------------ NLP construction
     def _bounds(self):
@@ -594,6 +594,8 @@ class OWSProblem:
         n_sub, N, k = c.collision_substeps, c.n_intervals, len(tau) - 1
         if n_sub == 0:
             return ()
+        if "between" in self._stage_hessians:
+            return self._stage_hessians["between"]
         nq = fns.nq
         z = ca.SX.sym("z", 4 * nq + 1)
         cf = ca.SX.sym("c", 4)
@@ -629,6 +631,7 @@ class OWSProblem:
                     data.append(coef[:, m])
             out.append(StageBlock(f"self_collision_between{j}", fn, np.stack(cols, axis=1),
                                   np.stack(data, axis=1)))  # fmt: skip
+        self._stage_hessians["between"] = tuple(out)  # the same NLP layout for both stances
         return tuple(out)
 
     def solver(self, stance: str, warm: bool = False):

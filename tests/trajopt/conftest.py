@@ -22,8 +22,11 @@ def nominal():
 
 @pytest.fixture(scope="session")
 def ows_problem():
-    # the gait library's termination (a feasible point, not a converged cost): fewer iterations
-    return OWSProblem(OWSConfig(n_intervals=N_INTERVALS, termination="feasible", max_iter=300))
+    # the gait library's termination (a feasible point, not a converged cost): fewer iterations;
+    # the Hessian from per-stage blocks (same matrix, 3x cheaper to build, not compiled)
+    config = OWSConfig(n_intervals=N_INTERVALS, termination="feasible", max_iter=300,
+                       stage_hessian="blocks")  # fmt: skip
+    return OWSProblem(config)
 
 
 @pytest.fixture(scope="session")

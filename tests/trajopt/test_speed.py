@@ -110,3 +110,20 @@ def test_compiled_function_matches_and_is_cached(tmp_path, monkeypatch):
     with pytest.warns(UserWarning, match="no C compiler"):
         same = compiled(fn, cache=tmp_path / "other")
     assert same is fn
+
+
+def test_hessian_settings_keep_old_sweep_fingerprints():
+    """How the Hessian is evaluated does not change the NLP: sweeps resume across it."""
+    import dataclasses
+
+    from bttamp.trajopt import OWSConfig
+    from bttamp.trajopt._library import _config_key
+
+    base = OWSConfig(swing_apex=False)
+    names = [f.name for f in dataclasses.fields(base)]
+    old = [n for n in names if n not in ("stage_hessian", "hessian_skip")]
+    old = [n for n in old if not n.startswith("swing_apex")]  # left out when off
+    expected = "OWSConfig(" + ", ".join(f"{n}={getattr(base, n)!r}" for n in old) + ")"
+    for mode in ("graph", "blocks", "compiled"):
+        assert _config_key(dataclasses.replace(base, stage_hessian=mode)) == expected
+    assert _config_key(dataclasses.replace(base, hessian_skip=("dynamics",))) != expected
