@@ -9,11 +9,15 @@ stamp="/tmp/site/.wheels-$(ls .whl | md5sum | cut -c1-12)"  # reinstall when the
 [ -f "$stamp" ] || { scripts/gpu_wheels.sh install && touch "$stamp"; }
 ur=.assets/menagerie/universal_robots_ur10e
 [ ! -f .assets/ur10e_meshes.tar.xz ] || [ -d $ur/assets ] || tar -xJf .assets/ur10e_meshes.tar.xz -C $ur
-if ! ldconfig -p | grep -q 'libEGL.so.1 '; then  # no glvnd dispatcher: use the carried one
+gl=egl
+if ldconfig -p | grep -q 'libEGL.so.1 '; then :
+elif [ -f .assets/glvnd/libEGL.so.1 ]; then  # no glvnd dispatcher on the node: use the carried one
   export LD_LIBRARY_PATH="$PWD/.assets/glvnd${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+else  # no EGL at all: rendering off (mujoco's import then skips its GL context instead of failing)
+  gl=glfw
 fi
 export PYTHONPATH="/tmp/site:$PWD${PYTHONPATH:+:$PYTHONPATH}"
 export MENAGERIE_ROOT="$PWD/.assets/menagerie"
-export JAX_COMPILATION_CACHE_DIR="$PWD/.jaxcache" MUJOCO_GL="${MUJOCO_GL:-egl}"
+export JAX_COMPILATION_CACHE_DIR="$PWD/.jaxcache" MUJOCO_GL="${MUJOCO_GL:-$gl}"
 grep -qx '/.jaxcache/' .git/info/exclude 2>/dev/null || echo /.jaxcache/ >> .git/info/exclude
 exec "$@"
