@@ -40,7 +40,9 @@ class StageBlock(NamedTuple):
     """
 
     group: str  # constraint group name (NLPBuilder.constrain)
-    fn: ca.Function  # (z (nz,), lam (r,)[, data (m,)]) -> (nz, nz) triu Hessian block
+    # (z (nz,), lam (r,)[, data (m,)]) -> (nz, nz) triu Hessian block (lagrangian_hessian), or
+    # (z[, data]) -> (r, nz) Jacobian block (constraint_jacobian)
+    fn: ca.Function
     z_index: np.ndarray  # (nz, P) int, NLP-vector positions of each stage point's z
     data: np.ndarray | None = None  # (m, P) constants of each stage point (fn's third input)
 
@@ -209,6 +211,48 @@ class NLPBuilder:
                                       hk.nz[:], nx, nx)  # fmt: skip
         return ca.Function("nlp_hess_l", [xs, ps, lfs, lgs], [hess],
                            ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])  # fmt: skip
+
+    def constraint_jacobian(self, built: dict, blocks: tuple[StageBlock, ...]) -> ca.Function:
+        """IPOPT's ``jac_g``: ``(x, p) -> (g, dg/dx)`` with ``blocks``' groups by stage point.
+
+        Here a block's ``fn(z[, data]) -> (r, nz)`` is the Jacobian of one stage point's r rows
+        in its stage variables; the other groups are differentiated in the expanded graph.
+        """
+        d = built["nlp"]
+        x, p = d["x"], d.get("p", ca.MX.sym("p", 0))
+        by_group = {b.group: b for b in blocks}
+        parts, offset, i = [], {}, 0
+        for name, e, _, _ in self._g:
+            offset[name] = (i, e.shape[0])
+            parts.append(ca.MX.zeros(e.shape[0]) if name in by_group else e)
+            i += e.shape[0]
+        missing = sorted(set(by_group) - set(offset))
+        if missing:
+            raise ValueError(
+                f"constraint_jacobian: blocks name unknown constraint groups {missing}"
+            )
+        fun = ca.Function("g_rest", [x, p], [d["g"], ca.vertcat(*parts)]).expand()
+        nx, ng = x.shape[0], i
+        xs, ps = ca.SX.sym("x", nx), ca.SX.sym("p", p.shape[0])
+        g, rest = fun(xs, ps)
+        jac = ca.jacobian(rest, xs)
+        for b in blocks:
+            i0, n = offset[b.group]
+            P = b.z_index.shape[1]
+            r = n // P
+            if r * P != n or b.fn.size1_out(0) != r or b.fn.size2_out(0) != b.z_index.shape[0]:
+                raise ValueError(f"constraint_jacobian: block {b.group!r} ({b.fn.name()}: "
+                                 f"{b.fn.size_out(0)}) does not fit its {n} rows over {P} "
+                                 f"stage points")  # fmt: skip
+            rows, cols = b.fn.sparsity_out(0).get_triplet()
+            rows, cols = np.asarray(rows), np.asarray(cols)
+            for k in range(P):
+                zi = b.z_index[:, k]
+                args = [xs[zi.tolist()], *([] if b.data is None else [ca.DM(b.data[:, k])])]
+                jk = b.fn(*args)
+                jac += ca.SX.triplet((i0 + k * r + rows).tolist(), zi[cols].tolist(), jk.nz[:],
+                                     ng, nx)  # fmt: skip
+        return ca.Function("nlp_jac_g", [xs, ps], [g, jac], ["x", "p"], ["g", "jac_g_x"])
 
     def pack(self, values: dict[str, np.ndarray]) -> np.ndarray:
         """Flattens named blocks (missing blocks are zero) into the x vector."""

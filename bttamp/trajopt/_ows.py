@@ -314,8 +314,8 @@ class OWSProblem:
         self._graphs: dict[str, tuple] = {}
         self._callbacks: dict[tuple, _StallStop] = {}
         self._ik_cache: dict[tuple, tuple] = {}
-        self._hessians: dict[str, ca.Function] = {}
-        self._stage_hessians: dict = {}  # leg -> dynamics block fn; "between" -> blocks
+        self._hessians: dict = {}  # stance or ("jac", stance) -> hess_lag / jac_g Function
+        self._stage_hessians: dict = {}  # (leg or "between", jacobian) -> block fn(s)
 
     # ------------------------------------------------------------------ NLP construction
     def _bounds(self):
@@ -539,6 +539,11 @@ class OWSProblem:
                     built, skip=c.hessian_skip, blocks=blocks
                 )
             opts["hess_lag"] = self._hessians[stance]
+        if c.stage_hessian != "graph":  # the constraint Jacobian from the same kind of blocks
+            if ("jac", stance) not in self._hessians:
+                blocks = self._dynamics_blocks(nlp, stance, True) + self._between_blocks(nlp, True)
+                self._hessians[("jac", stance)] = nlp.constraint_jacobian(built, blocks)
+            opts["jac_g"] = self._hessians[("jac", stance)]
         if c.stall_iter > 0:
             cb = _StallStop.__new__(_StallStop)
             cb.nx = F.sparsity_in(0).numel()
@@ -549,36 +554,43 @@ class OWSProblem:
         solver = ca.nlpsol(f"ows_{stance}{'_warm' * warm}", "ipopt", F, opts)
         return solver, nlp, built
 
-    def _dynamics_blocks(self, nlp: NLPBuilder, stance: str) -> tuple[StageBlock, ...]:
+    def _dynamics_blocks(
+        self, nlp: NLPBuilder, stance: str, jacobian: bool = False
+    ) -> tuple[StageBlock, ...]:
         """The dynamics rows' Lagrangian Hessian, one block per stage point and domain.
 
         A block is the upper triangle of the Hessian of ``lam . dynamics_k`` (eq. 3.5's
         dynamics, stance and rod acceleration rows: nv + N_CONTACT + N_LOOP) in the stage's
         NLP variables z = (q, v, a, U, LC, LL) (the scaled torques and multipliers of
-        ``_domain``); with ``stage_hessian="compiled"`` it is C (``compiled``).
+        ``_domain``), or with ``jacobian`` the rows' Jacobian in z; with
+        ``stage_hessian="compiled"`` it is C (``compiled``).
         """
         fns, nx = self.fns, sum(v[1].numel() for v in nlp._vars)
         idx = nlp.unpack(np.arange(nx))
         lim, mg = ca.DM(fns.actuator_limit), self.mass * 9.81
         out = []
         for j, leg in enumerate((stance, _other(stance))):
-            if leg not in self._stage_hessians:
+            key = (leg, jacobian)
+            if key not in self._stage_hessians:
                 z = ca.SX.sym("z", 3 * fns.nv + fns.nu + N_CONTACT + N_LOOP)
                 q, v, a = z[: fns.nq], z[fns.nq : fns.nq + fns.nv], z[fns.nq + fns.nv :][: fns.nv]
                 rest = z[fns.nq + 2 * fns.nv :]
                 U, LC, LL = rest[: fns.nu], rest[fns.nu : fns.nu + N_CONTACT], rest[-N_LOOP:]
                 res = fns.dynamics[leg](q, v, a, lim * U, mg * LC, 100.0 * LL)
-                lam = ca.SX.sym("lam", res.shape[0])
-                H = ca.triu(ca.hessian(ca.dot(lam, res), z)[0])
-                fn = ca.Function(f"ows_dynamics_hessian_{leg}", [z, lam], [H])
-                self._stage_hessians[leg] = (
+                if jacobian:
+                    fn = ca.Function(f"ows_dynamics_jacobian_{leg}", [z], [ca.jacobian(res, z)])
+                else:
+                    lam = ca.SX.sym("lam", res.shape[0])
+                    H = ca.triu(ca.hessian(ca.dot(lam, res), z)[0])
+                    fn = ca.Function(f"ows_dynamics_hessian_{leg}", [z, lam], [H])
+                self._stage_hessians[key] = (
                     compiled(fn) if self.config.stage_hessian == "compiled" else fn
                 )
             z_index = np.vstack([idx[f"{k}{j}"] for k in ("q", "v", "a", "u", "lc", "ll")])
-            out.append(StageBlock(f"dynamics{j}", self._stage_hessians[leg], z_index))
+            out.append(StageBlock(f"dynamics{j}", self._stage_hessians[key], z_index))
         return tuple(out)
 
-    def _between_blocks(self, nlp: NLPBuilder) -> tuple[StageBlock, ...]:
+    def _between_blocks(self, nlp: NLPBuilder, jacobian: bool = False) -> tuple[StageBlock, ...]:
         """The between-knot self-collision rows' Hessian (eq. 3.7 on the Hermite cubic), one
         block per point, by the chain rule through the cubic.
 
@@ -589,13 +601,14 @@ class OWSProblem:
         casadi's Hessian of the composed graph differentiates through the 73 variables
         (107 k instructions per point, 41 % of the whole Lagrangian Hessian); this one
         differentiates the 18 of q once (about a quarter of that), and gives the same matrix.
+        With ``jacobian``: the rows' Jacobian ``collision_q(q_s) A`` (a third of the graph's).
         """
         fns, c, tau = self.fns, self.config, self.table.tau
         n_sub, N, k = c.collision_substeps, c.n_intervals, len(tau) - 1
         if n_sub == 0:
             return ()
-        if "between" in self._stage_hessians:
-            return self._stage_hessians["between"]
+        if ("between", jacobian) in self._stage_hessians:
+            return self._stage_hessians[("between", jacobian)]
         nq = fns.nq
         z = ca.SX.sym("z", 4 * nq + 1)
         cf = ca.SX.sym("c", 4)
@@ -613,6 +626,9 @@ class OWSProblem:
         dT[3 * nq : 4 * nq, -1] = cf[3] / N * Lq
         H = ca.triu(H + dT + dT.T)
         fn = ca.Function("ows_between_collision_hessian", [z, lam, cf], [H])
+        if jacobian:
+            Jq = ca.substitute(ca.jacobian(fns.collision(qt), qt), qt, qs)
+            fn = ca.Function("ows_between_collision_jacobian", [z, cf], [Jq @ A])
         s = np.concatenate(
             [np.linspace(a, b, n_sub + 2)[1:-1] for a, b in zip(tau[:-1], tau[1:], strict=True)]
         )
@@ -631,7 +647,7 @@ class OWSProblem:
                     data.append(coef[:, m])
             out.append(StageBlock(f"self_collision_between{j}", fn, np.stack(cols, axis=1),
                                   np.stack(data, axis=1)))  # fmt: skip
-        self._stage_hessians["between"] = tuple(out)  # the same NLP layout for both stances
+        self._stage_hessians[("between", jacobian)] = tuple(out)  # same layout, both stances
         return tuple(out)
 
     def solver(self, stance: str, warm: bool = False):

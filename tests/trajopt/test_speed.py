@@ -55,6 +55,20 @@ def test_stage_blocks_give_the_graph_hessian():
         nlp.lagrangian_hessian(built, blocks=(bad,))
 
 
+def test_stage_jacobian_blocks_give_the_graph_jacobian():
+    nlp, built, block = _toy()
+    z, c = ca.SX.sym("z", 3), ca.SX.sym("c")
+    g = ca.vertcat(ca.sin(z[0]) * z[1] ** 2, c * z[0] * z[2] + ca.exp(z[1] * z[2]))
+    jblock = block._replace(fn=ca.Function("stage_jac", [z, c], [ca.jacobian(g, z)]))
+    J = nlp.constraint_jacobian(built, (jblock,))
+    d = built["nlp"]
+    ref = ca.Function("ref", [d["x"]], [d["g"], ca.jacobian(d["g"], d["x"])])
+    x = np.random.default_rng(5).normal(size=14)
+    (g1, j1), (g2, j2) = J(x, []), ref(x)
+    np.testing.assert_allclose(np.array(g1), np.array(g2), atol=1e-14)
+    np.testing.assert_allclose(np.array(j1), np.array(j2), atol=1e-12)
+
+
 def _fd_curvature(F, x, p, lam, d, eps=1e-4):
     """d . Hess(lam . g(x)) . d by central differences of the NLP's own g."""
     phi = lambda t: float(lam @ np.array(F(x + t * d, p)[1]).ravel())
@@ -91,6 +105,17 @@ def test_ows_blocks_are_the_curvature_of_their_rows(ows_problem, nominal_solved,
         quad = dz @ (H + H.T - np.diag(np.diag(H))) @ dz
         fd = _fd_curvature(F, x, p, lam, d)
         assert quad == pytest.approx(fd, rel=2e-3, abs=1e-3 * (1 + abs(fd)))
+    # the Jacobian blocks: J_k dz against central differences of the group's rows
+    jblocks = prob._dynamics_blocks(nlp, "left", True) + prob._between_blocks(nlp, True)
+    (jb,) = [b for b in jblocks if b.group == group]
+    k, eps = 1, 1e-6
+    d = np.zeros_like(x)
+    d[jb.z_index[:, k]] = dz = rng.normal(size=jb.z_index.shape[0])
+    args = [x[jb.z_index[:, k]], *([] if jb.data is None else [jb.data[:, k]])]
+    rows = slice(offset + k * r, offset + (k + 1) * r)
+    gp, gm = (np.array(F(x + t * d, p)[1]).ravel()[rows] for t in (eps, -eps))
+    np.testing.assert_allclose(np.array(jb.fn(*args)) @ dz, (gp - gm) / (2 * eps), rtol=1e-5,
+                               atol=1e-6)  # fmt: skip
 
 
 def test_compiled_function_matches_and_is_cached(tmp_path, monkeypatch):
