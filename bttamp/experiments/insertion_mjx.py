@@ -355,7 +355,7 @@ def run(cfg: Config, out: RunDir) -> dict:
                 metrics[f"{cat}/{p}/{ph}/time_s"] = ts
     out.save_table("table_5_4", table)
     # agreement of the two plants on the same trials (and of the JAX policy with the host phases)
-    for a, b in (("host", "mjx"), ("host", "phases")):
+    for a, b in (("host", "mjx"), ("host", "phases"), ("mjx", "phases")):
         if a not in plants or b not in plants:
             continue
         for cat in [*cfg.categories, "all"]:
