@@ -13,6 +13,16 @@ shared CPU distorts less), ratio to ``mjx.step`` and, for batch 1, the real-time
 ``control_dt / time per tick`` (the thesis ran its loop at 2 kHz: RTF >= 1 needs a tick under
 500 us).
 
+Measured (session 4, new walking defaults, CPU here: 2 cores shared, load average 24 at the
+start; ``--laws pd passivity``), batch 1, per robot-tick, wall / CPU (user+sys):
+
+  PD        mjx.step 5328 / 802 us; controller 500 / 102 us (0.09x / 0.13x of mjx.step);
+            loop 4365 / 1058 us (CPU 1.32x of mjx.step), RTF 0.11 wall (0.47 by CPU time)
+
+The wall column is dominated by the load (the loop row ran faster than the bare step); the CPU
+column is the better fraction. Session 3 (old defaults, loaded): PD controller 0.04x, passivity
+0.21x, RTF 0.14 / 0.19.
+
   python benchmarks/walking_controller.py                           # CPU, batch 1
   scripts/gpu_run.sh python3 benchmarks/walking_controller.py --batches 1 16384 --laws pd passivity
 """
