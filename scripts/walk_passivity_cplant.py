@@ -11,7 +11,13 @@ step time, peak-to-valley CoM speed per step, saturated ticks per motor and the 
 percentiles relative to each motor's limit.
 
     MENAGERIE_ROOT=/work/shared/menagerie .venv/bin/python scripts/walk_passivity_cplant.py \
-        --speeds 1.0 1.5 2.0 --seconds 20 --set step_period=0.3 max_step=0.8
+        --speeds 1.0 1.5 2.0 --seconds 20 [--set key=value ...] [--contacts]
+
+The controller is ``WalkingConfig.for_law(--law)`` (the per-law defaults, so passivity gets
+its T and max_step without ``--set``), then the ``--set`` overrides. ``--contacts`` logs per
+foot the contact count, the total normal force and the contact yaw moment about the capsule
+centre (``mj_contactForce``); ``--foot-condim`` / ``--foot-torsion`` / ``--cone`` edit the
+*plant* only (diagnostics of the contact model, not used by the experiments).
 """
 
 from __future__ import annotations
@@ -131,7 +137,8 @@ def main():
     log = {k: [] for k in keys}
     foot_geoms = [int(g) for g in ctl.indices.foot_geom]
     if args.contacts:
-        log.update(ncon=[], fn=[], myaw=[], pelvis_yaw=[])
+        log.update(ncon=[], fn=[], myaw=[])
+    log["pelvis_yaw"] = []
     force6 = np.zeros(6)
     c0, w0 = time.process_time(), time.time()
     for i in range(n):
@@ -172,10 +179,10 @@ def main():
             log["ncon"].append(ncon)
             log["fn"].append(fn)
             log["myaw"].append(myaw)
-            log["pelvis_yaw"].append(
-                np.array([np.arctan2(2 * (d.qpos[3] * d.qpos[6] + d.qpos[4] * d.qpos[5]),
-                                     1 - 2 * (d.qpos[5] ** 2 + d.qpos[6] ** 2)) for d in ds])
-            )  # fmt: skip
+        log["pelvis_yaw"].append(
+            np.array([np.arctan2(2 * (d.qpos[3] * d.qpos[6] + d.qpos[4] * d.qpos[5]),
+                                 1 - 2 * (d.qpos[5] ** 2 + d.qpos[6] ** 2)) for d in ds])
+        )  # fmt: skip
         for k, v in zip(
             keys,
             (t, np.asarray(com_vel)[:, 0], raw, np.asarray(cs.stance), np.asarray(cs.step_count),

@@ -140,8 +140,13 @@ class WalkingConfig:
     # Passivity: D term of the stance hip-yaw output from the measured pelvis yaw rate, the
     # rate of that output's error e_1 = -(psi_pelvis - psi) (y_d of slot 1 is
     # q_yaw + psi_pelvis - psi). Off: the hip-yaw joint rate, equal to -psi_pelvis' only
-    # while the stance foot holds its yaw.
-    passivity_heading_rate: bool = False
+    # while the stance foot holds its yaw; the capsule foot does not (it twists 0.04-0.07
+    # rad per stance at 1 m/s, with condim 4 and 0.02 m torsional friction too), so the D
+    # term damped the joint and left the pelvis yaw undamped. Measured (C plant, T = 0.3 s,
+    # max_step 0.8, 6 s): off, 1.5 / 2.0 m/s fell at 3.7 / 2.8 s (pelvis yaw growing
+    # +-0.05 -> +-0.8 rad over 6 steps); on, 1.5 m/s walked (pelvis yaw peak-to-peak
+    # 0.02 rad per step, footsteps 1.7 / 1.8 cm), 2.0 m/s fell at 3.2 s.
+    passivity_heading_rate: bool = True
     # Weight of the heading correction in the swing hip-yaw output's desired value
     # (y_d = weight * clip(psi - psi_pelvis, +-0.35 rad)); 0 holds the swing hip yaw at zero.
     # The hip-yaw motor turning the swing leg against the pelvis yaw pushes the pelvis the
