@@ -72,6 +72,32 @@ is the remaining large lever (bounded by the Hessian's 36 %). casadi's OpenBLAS 
 threads per process by default, and with them the iterates are not reproducible (the same
 candidate took 26 or 31, 56 or 32 iterations): the library's worker pool now starts with one
 BLAS thread (``_library._one_blas_thread``), with which repeated solves agree.
+
+Session 4, the derivatives by constraint group (SX instructions of each group's own Lagrangian
+Hessian / Jacobian, 3 intervals, 8 collision pairs, 3 substeps): the dynamics rows 2 x 2.43 M
+(52 %) / 2 x 0.76 M (58 %), the between-knot self-collision rows 2 x 1.92 M (41 %) / 2 x 0.44 M
+(33 %), everything else 0.5 M / 0.24 M. The between-knot rows are expensive only because the
+graph differentiates ``collision(q_s)`` through the 73 knot variables of the Hermite cubic;
+``stage_hessian="blocks"`` (``_between_blocks``: the chain rule, ``A^T L_qq A`` plus the v-T
+terms; ``_dynamics_blocks``: one block per stage point) builds IPOPT's ``hess_lag`` and
+``jac_g`` from per-stage blocks: the same matrices (to 3e-13 relative) from 6.63 M instead of
+9.46 M (Hessian; 38.5 against 46.6 ms per evaluation, same load) and 2.24 M instead of 2.96 M
+instructions (Jacobian; 10.0 against 13.4 ms), built in 6 instead of 16 CPU s.
+``stage_hessian="compiled"`` compiles the dynamics blocks (``_nlp.compiled``, gcc -O1, cached
+in ``~/.cache/bttamp/casadi``): the Hessian block 0.67-0.82 ms against 1.8-2.4 ms in the
+virtual machine (-O0 gives 4.2 ms: slower than the VM), the Jacobian block 0.07 against
+0.45 ms; the Hessian block is 8 MB of C, minutes of gcc -O1 on this loaded machine, once.
+Levers measured and dropped: leaving curvature out of the Hessian (``hessian_skip``; the rows
+and their Jacobian stay exact) - without the dynamics rows' curvature candidate 0 of the
+sample stalled (56 iterations, 16.9 CPU s, against 31 iterations feasible), with the cost's
+alone it stalled at 60; without the self-collision curvature 4 candidates kept their verdicts
+with 33/60/29/19 iterations against 31/61/31/40 (not kept: the exact blocks give the same
+saving without changing the steps). casadi's ``cse`` removes 7 % of the dynamics block's
+instructions and nothing measurable of its time. The ceiling of derivative levers: at IPOPT's
+split of one candidate (Hessian 1.40 s, Jacobian 0.46 s, MUMPS factorisations and solves
+1.08 s, the rest of IPOPT 0.2 s, of 3.1 s; 31 iterations), free derivatives would leave
+~1.3 s of IPOPT plus ~0.35 s of initial guess per candidate, so 1.6 CPU s per candidate needs
+fewer iterations (or a cheaper factorisation) as well.
 """
 
 from __future__ import annotations
@@ -168,7 +194,7 @@ class OWSConfig:
     # Hessian of the expanded NLP; "blocks", the dynamics rows' part as one Hessian block per
     # stage point (StageBlock) through casadi's virtual machine; "compiled", those blocks as C
     # (system gcc, cached in ~/.cache/bttamp/casadi; falls back to "blocks" with a warning)
-    stage_hessian: str = "graph"
+    stage_hessian: str = "blocks"
     # Apex swing-foot pose (``OWSProblem._swing_apex``): at both keyframes the swing foot is
     # mid-swing, its toe and heel swing_apex_height above the ground (m, lowest capsule point)
     # and its centre within swing_apex_box = (|dx|, |dy|) m of the stance-foot centre. Off,
@@ -314,6 +340,7 @@ class OWSProblem:
         self._graphs: dict[str, tuple] = {}
         self._callbacks: dict[tuple, _StallStop] = {}
         self._ik_cache: dict[tuple, tuple] = {}
+        self._pose_cache: dict[tuple, np.ndarray] = {}
         self._hessians: dict = {}  # stance or ("jac", stance) -> hess_lag / jac_g Function
         self._stage_hessians: dict = {}  # (leg or "between", jacobian) -> block fn(s)
 
@@ -695,13 +722,22 @@ class OWSProblem:
         return self._ik_cache[key]
 
     def _pose(self, on_ground, lifted, centres: dict, com) -> np.ndarray:
+        # memoised: gait-library candidates share keyframes (the IK ignores lifted feet's
+        # centres, so they are not part of the key)
+        key = (tuple(on_ground), tuple(lifted), tuple(np.asarray(com, float)),
+               tuple(tuple(np.asarray(centres[leg], float)) for leg in on_ground))  # fmt: skip
+        if key in self._pose_cache:
+            return self._pose_cache[key].copy()
         solver, lbg, ubg = self._ik(tuple(on_ground), tuple(lifted))
         lo, hi = self._bounds()
         qh = home_configuration(self.model)
         qh[0:2] = np.asarray(com[:2])
         p = np.concatenate([centres[LEGS[0]], centres[LEGS[1]], com])
         sol = solver(x0=qh, p=p, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
-        return np.array(sol["x"]).ravel()
+        if len(self._pose_cache) >= 4096:
+            self._pose_cache.clear()
+        self._pose_cache[key] = np.array(sol["x"]).ravel()
+        return self._pose_cache[key].copy()
 
     def initial_guess(self, tr: Transition) -> np.ndarray:
         """A cold-start guess: kinematic poses at the apexes and the switch, interpolated.

@@ -152,3 +152,18 @@ def test_hessian_settings_keep_old_sweep_fingerprints():
     for mode in ("graph", "blocks", "compiled"):
         assert _config_key(dataclasses.replace(base, stage_hessian=mode)) == expected
     assert _config_key(dataclasses.replace(base, hessian_skip=("dynamics",))) != expected
+
+
+def test_initial_guess_poses_are_memoised(ows_problem, nominal, nominal_solved):
+    """The kinematic poses of a keyframe are solved once: the same guess, no new IK solve, and
+    a lifted foot's centre (which the IK ignores) does not split the memo."""
+    prob = ows_problem
+    first = prob.initial_guess(nominal)
+    n = len(prob._pose_cache)
+    again = prob.initial_guess(nominal)
+    np.testing.assert_array_equal(first, again)
+    assert len(prob._pose_cache) == n
+    # the start pose (right foot lifted) only depends on the left foot and the CoM
+    other_step = nominal._replace(step=(0.31, -0.27))
+    prob.initial_guess(other_step)
+    assert len(prob._pose_cache) == n + 2  # the double-support and end poses only
