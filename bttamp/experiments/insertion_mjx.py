@@ -31,7 +31,14 @@ cumulative times (JAX policy / host phases): D-Sub meet 0.99 / 1.00, search 5.06
 6.9); BNC 0.67, search 5.38 / 5.60, embed 6.72 / 6.96, lock 8.27 / 8.51, unlock 1.05 / 1.05 s
 (3.1 / 11.0 / 13.8 / 22.4 / 22.7); RJ45 search 3.13 / 3.13, lock 5.13 / 5.22 s; HDMI search 2.69
 / 2.68 s. Per-trial agreement with the host phases (same removal outcome and final phase):
-250/250. Cost ~3.2 CPU s per trial. The MJX plant here only as a pipeline check
+250/250. Seed 1 (``s4_edge_seed1``, host phases ``s3_edge40_seed1``): 249/250, every phase of
+D-Sub, IEC, BNC, HDMI 100 %, RJ45 98 % [90, 100]; search D-Sub 4.81 / 4.83, IEC 3.75 / 3.84, BNC
+5.01 / 5.03, RJ45 2.81 / 2.75, HDMI 2.91 / 2.87 s; agreement 249/250 (RJ45 trial 23: in the
+second relocating pass the slide is caught on the hole's far wall where the host's slide lost
+the top - a contact knife edge - and the caught estimate, 2.2 mm off, loops the passes to the
+60 s horizon; the host phases found the port on that pass). Cost ~3.1 CPU s per trial (780 CPU s
+for seed 1). The per-trial outcomes are in ``benchmarks/insertion_mjx_seed0`` and ``_seed1``.
+The MJX plant here only as a pipeline check
 (``benchmarks/insertion_mjx_bench.py --policy``, see there); session 3 (spiral only): D-Sub 67 %,
 IEC 80 %, agreement 98.1 % on 210 trials.
 """

@@ -48,8 +48,9 @@ removes 250 of 250 (every phase of every category 100 %, Wilson 95 % [93, 100]);
 search D-Sub 5.06 s, IEC 3.59 s, BNC 5.38 s, RJ45 3.13 s, HDMI 2.69 s (thesis 6.2 / 4.1 / 11.0 s;
 the host phases on the same trials 5.03 / 3.55 / 5.60 / 3.13 / 2.68 s), and agrees with the host
 phases (``insertion_table`` s3_edge40_seed0) on every trial's outcome and final phase (250/250).
-Session 3, before the edge search was transcribed: D-Sub 67 %, IEC 80 %. Cost ~3.2 CPU s per
-trial (648 CPU s for 200 of the trials, a jit of ~15 s per process included).
+Seed 1: 249/250 (RJ45 98 %, one trial caught on a wall where the host's slide lost the top),
+agreement 249/250. Session 3, before the edge search was transcribed: D-Sub 67 %, IEC 80 %.
+Cost ~3.1 CPU s per trial (a jit of ~15 s per process included).
 """
 
 from __future__ import annotations
