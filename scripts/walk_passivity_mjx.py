@@ -6,8 +6,12 @@ writes a JSON table per speed: speed error after ``--settle``, footstep error me
 peak-to-valley, fall time, step time and saturated ticks per motor.
 
     MENAGERIE_ROOT=/work/shared/menagerie .venv/bin/python scripts/walk_passivity_mjx.py \
-        --speeds 0.5 1.0 1.5 2.0 --seconds 60 --out results/walk_passivity/s3_60s.json \
-        --set step_period=0.3 max_step=0.8
+        --speeds 0.5 1.0 1.5 2.0 --seconds 60 --out results/walk_passivity/s4_60s.json
+
+The controller is ``WalkingConfig.for_law(--law)`` (since session 4 the passivity law's
+T = 0.3 s and max_step 0.8 m are its defaults, no ``--set`` needed), then ``--set``;
+``--variants "" "key=value ..."`` runs several controller variants side by side in one
+rollout (robots = variants x speeds x seeds, one compile that holds them all).
 
 Measured (session 3, CPU here, 2 cores at load 20-30; 669 s CPU, 5002 s wall with a 7 min
 compile), ``--seconds 60 --set step_period=0.3 max_step=0.8``, passivity_base_rate on:
@@ -16,8 +20,10 @@ compile), ``--seconds 60 --set step_period=0.3 max_step=0.8``, passivity_base_ra
 Saturated ticks of 120k: knees 15k each at 0.5 m/s, 3k at 1.0 m/s (right after
 touch-down); after a fall the counts keep running.
 
-On a GPU: ``scripts/gpu_run.sh python3 scripts/walk_passivity_mjx.py ...`` (writes under
-``$OUT`` when it is set).
+On a GPU: ``scripts/gpu_run.sh python3 scripts/walk_passivity_mjx.py --speeds 0.5 1.0 1.5 2.0
+--seconds 60 --out walk_passivity/s4_60s.json`` (writes under ``$OUT`` when it is set; batch-1
+MJX Cassie steps at ~820/s on an H100, benchmarks/RESULTS.md, so 60 s is ~150 s of physics
+plus the controller and the compile; ``--seconds 30`` if the 5 min budget is short).
 """
 
 from __future__ import annotations
