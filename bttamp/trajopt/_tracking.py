@@ -48,6 +48,37 @@ gait's or the primitive's hip/CoM heights alike. These primitives start with the
 swing-foot state is whatever the feasible (not optimal) IPOPT stop left. 130-140 CPU s, almost
 all XLA compile (15-21 min wall at that load); the GPU command is in
 ``benchmarks/trajopt_track.py``.
+
+Measured (session 4, CPU here, 2 cores at load 25-37, PD law, nice 10): the 28 re-checked
+primitives of ``results/gait_library/s4_apex30`` (``swing_apex`` on: swing foot 0.11-0.13 m
+up, 0.14-0.15 m ahead of the stance foot at the start apex), one vmapped batch per run
+(28 rollouts: 164 CPU s; 84: 193 CPU s; mostly XLA compile). None fell; every rollout made
+exactly one touch-down. Per stance hip-height offset (``hip_offset``; medians over the 28):
+
+  =========  =======  ============  ==========  ================  ===========  ==========
+  hip_offs.  tracked  foot err (m)  td CoM z    td CoM vx error   apex CoM x   apex vx
+                                    error (m)   (m/s)             error (m)    error (m/s)
+  =========  =======  ============  ==========  ================  ===========  ==========
+  0          0        0.040         -0.065      +0.18             +0.23        +0.72
+  0.03       0        0.023         -0.022      +0.14             +0.20        +0.61
+  0.06       0        0.017         +0.016      +0.09             +0.15        +0.52
+  0.10       2        0.017         +0.063      +0.04             +0.09        +0.34
+  =========  =======  ============  ==========  ================  ===========  ==========
+
+(touch-down 3-44 ms early at offset 0, -13..+6 ms at 0.1; lateral apex errors, medians of
+|e|: 0.016-0.030 m and 0.04-0.11 m/s, about one cell). Two causes, measured: (1) the stance leg sags: the
+controller holds the hip height on the motor side (``rigid_outputs``) while the loaded
+springs shorten the real leg, so at offset 0 the CoM is 6 cm below the primitive's at the
+touch-down (0.81 against 0.87 m; the TO model's springs are rigid at rest) and the lost
+height is forward speed; about +0.045 m of offset restores the height. (2) With the height
+matched (0.06) the touch-down state is close (vx +0.09 m/s, foot 1.7 cm) but by the next apex
+the CoM is 0.15 m past where the primitive has it at +0.5 m/s: the primitive decelerates
+after landing (0.62 -> 0.5 m/s, 0.08 of it in the plastic impact, then a LIP-like stance at
+0.88 m) and the controlled robot does not, so within one step the controller does not
+produce the primitive's post-impact CoM velocity; a taller stance (0.1) slows it (2 of 28
+tracked, 5 within two cells) at a CoM 6 cm higher than the primitive's. The sagittal cell
+(0.04 m, 0.1 m/s) is the binding test: 0-3 of 28 inside it against 7-18 inside the lateral
+position cell and 15-23 inside the lateral velocity cell.
 """
 
 from __future__ import annotations
