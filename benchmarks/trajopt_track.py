@@ -6,24 +6,40 @@ instead of importing ``bttamp.trajopt``.
 Input: ``track_inputs.npz`` written by the ``gait_library`` experiment (``track_inputs: true``;
 host side, C MuJoCo: full-model start states, foot targets, durations, end keyframes).
 Output (``$OUT`` if set, else ``results/gait_library_track/``): ``track_results.npz``
-(``row`` library rows, ``tracked``, ``reason``, errors, end records) and ``track_metrics.json``
-(counts, timings). The experiment merges ``track_results.npz`` back into the table
-(``track_results: <path>``).
+(``row`` library rows, ``tracked``, ``reason``, errors, end records of the *first* variant:
+the one the experiment merges), ``track_variants.npz`` (the end records of every variant,
+with ``start_phase`` / ``hip_offset`` per rollout) and ``track_metrics.json`` (counts per
+variant, failure reasons, median errors, timings). Variants (``--start-phase`` x
+``--hip-offset``) are tiled into one vmapped batch: one compile.
 
-  scripts/gpu_run.sh python3 benchmarks/trajopt_track.py \\
-      --inputs results/gait_library/full_s3/track_inputs.npz [--n 8] [--batch 0]
-  MENAGERIE_ROOT=/work/shared/menagerie .venv/bin/python benchmarks/trajopt_track.py --n 2
+GPU (the lead; < 5 min on one H100 expected: 671 x 4 = 2684 rollouts of ~1800 ticks, about
+10 s of stepping at the measured ~0.3 M env-steps/s with two controllers, plus 1-3 min of
+compile; not run yet). Session-2 full library (671 re-checked primitives, ``swing_apex``
+off; inputs regenerated with the session-4 keys), carry the npz:
+
+  scripts/gpu_run.sh python3 benchmarks/trajopt_track.py \
+      --inputs results/gait_library/s4_track/full_track_inputs.npz \
+      --start-phase 0.5 --hip-offset 0.1 0 0.06 0.14
+
+and the same with ``--inputs results/gait_library/<run>/track_inputs.npz`` for a library
+solved with ``swing_apex`` on (the experiment writes that file). CPU here, a tiny batch:
+
+  MENAGERIE_ROOT=/work/shared/menagerie OUT=/tmp/track .venv/bin/python \
+      benchmarks/trajopt_track.py --inputs results/gait_library/s4_apex30/track_inputs.npz \
+      --n 2 --start-phase 0.5 --hip-offset 0.1
 
 (the inputs file is under the git-ignored results/: carry it to the GPU node). Merging the
-result into a table (no solving: a new run folder with the old sweep copied in):
+result into a table (no solving: a new run folder with the old sweep copied in; the
+session-2 sweep needs ``swing_apex=false``, the setting it was solved with):
 
-  mkdir -p results/gait_library/full_track && \\
+  mkdir -p results/gait_library/full_track && \
     cp -r results/gait_library/full/sweep results/gait_library/full_track/
-  .venv/bin/bttamp run configs/gait_library_full.yaml run=full_track \\
+  .venv/bin/bttamp run configs/gait_library_full.yaml run=full_track swing_apex=false \
       track_results=PATH/track_results.npz
 
-CPU here (2 primitives, load ~20): 130-140 CPU s, nearly all XLA compile; neither tracked
-(see the ``_tracking`` docstring).
+CPU here: session 3, 2 primitives (load ~20), 130-140 CPU s, nearly all XLA compile; session
+4, 1 primitive x 2 start phases 127 CPU s, 28 primitives 164 CPU s, 28 x 3 hip offsets 193
+CPU s (load 25-37; results in the ``_tracking`` docstring).
 """
 
 from __future__ import annotations
