@@ -86,6 +86,10 @@ class Config(ExperimentConfig):
     track_results: str = ""  # or merge a track_results.npz of benchmarks/trajopt_track.py
     track_law: str = "pd"  # walking controller law of the in-process tracking
     track_batch: int = 0  # primitives per vmapped MJX call (0: all)
+    track_start_phase: float = 0.5  # step phase of the swing at the start apex (_tracking)
+    # m, added to the controller's stance hip-height target (the loaded springs shorten the
+    # leg; session 4, 28 primitives: 0 -> 0 tracked, 0.1 -> 2, see the _tracking docstring)
+    track_hip_offset: float = 0.1
 
 
 def candidates(cfg: Config) -> list:
@@ -256,7 +260,8 @@ def _track_stage(cfg: Config, lib, keep: np.ndarray, out: RunDir):
 
         t0 = time.perf_counter()
         end = track_primitives(inputs, env=env, walking=WalkingConfig(law=cfg.track_law),
-                               batch=cfg.track_batch)  # fmt: skip
+                               batch=cfg.track_batch, start_phase=cfg.track_start_phase,
+                               hip_offset=cfg.track_hip_offset)  # fmt: skip
         v = track_verdict(end, inputs)
         rows, ok, reason = inputs["row"], v["tracked"], v["reason"]
         np.savez(out.path / "track_results.npz", row=rows, **v)
