@@ -87,7 +87,7 @@ def main(argv=None) -> dict:
         "--hip-offset",
         type=float,
         nargs="+",
-        default=[0.0],
+        default=[0.1],
         help="m added to the stance hip-height target; several: crossed with "
         "--start-phase, every primitive once per pair (one compile)",
     )
