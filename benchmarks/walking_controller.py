@@ -18,9 +18,15 @@ start; ``--laws pd passivity``), batch 1, per robot-tick, wall / CPU (user+sys):
 
   PD        mjx.step 5328 / 802 us; controller 500 / 102 us (0.09x / 0.13x of mjx.step);
             loop 4365 / 1058 us (CPU 1.32x of mjx.step), RTF 0.11 wall (0.47 by CPU time)
+  passivity mjx.step 6484 / 907 us; controller 506 / 113 us (0.08x / 0.12x);
+            loop 3112 / 1356 us (CPU 1.50x), RTF 0.16 wall (0.37 by CPU time)
+
+Those controller rows fed back ``ctrl`` only, so XLA hoisted the configuration-only work out of
+the scan: loop minus bare step (CPU) is 256 us for PD (0.32x of mjx.step) and 449 us for
+passivity (0.50x), the better controller cost; the controller row now also feeds ``qpos``.
 
 The wall column is dominated by the load (the loop row ran faster than the bare step); the CPU
-column is the better fraction. Session 3 (old defaults, loaded): PD controller 0.04x, passivity
+column is the better measure. Session 3 (old defaults, loaded): PD controller 0.04x, passivity
 0.21x, RTF 0.14 / 0.19.
 
   python benchmarks/walking_controller.py                           # CPU, batch 1
@@ -85,8 +91,13 @@ def controller(env: WalkingEnv, state, steps, reps):
         def tick(c, _):
             ws, d = c
             ctrl, ws = ctl.step(ws, d, cmd)
-            # Feed the torque back into the data so the evaluation cannot be hoisted.
-            return (ws, d.replace(ctrl=ctrl)), None
+            # Feed the torque back into the data so the evaluation cannot be hoisted: into
+            # ``qpos`` too (by a float32 no-op XLA cannot prove), else everything that depends
+            # on the configuration only (kinematics, mass matrix) is loop-invariant and
+            # hoisted out of the scan (session 4: 102 us with ``ctrl`` only, against 256 us for
+            # loop minus bare step).
+            qpos = d.qpos.at[7].add(1e-30 * ctrl[0])
+            return (ws, d.replace(ctrl=ctrl, qpos=qpos)), None
 
         return jax.lax.scan(tick, carry, None, length=steps)[0]
 

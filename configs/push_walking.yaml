@@ -12,6 +12,8 @@
 # >= 0.865, or early in the next step); 270 deg 5 / 32 (up only when pushed at controller phase
 # >= 0.77); falls come 0.9-1.3 s (2-3 steps) after the push. Same trials with step_width 0.26:
 # 37 / 64 (270 deg 13 / 32); with speed_integral_gain 0 (270 deg only, 16): 10 / 16.
+# 'speeds=[0.0,1.0]' (run=s4_pd_v00_v10, 128 trials, 432 s CPU): 0 m/s 27 / 64 (42 %, 31-54 %),
+# 1.0 m/s 24 / 64 (38 %, 27-50 %); toward the stance foot 3 / 32 and 0 / 32.
 experiment: push_demo
 run: walking
 controller: walking
