@@ -21,9 +21,10 @@ start; ``--laws pd passivity``), batch 1, per robot-tick, wall / CPU (user+sys):
   passivity mjx.step 6484 / 907 us; controller 506 / 113 us (0.08x / 0.12x);
             loop 3112 / 1356 us (CPU 1.50x), RTF 0.16 wall (0.37 by CPU time)
 
-Those controller rows fed back ``ctrl`` only, so XLA hoisted the configuration-only work out of
-the scan: loop minus bare step (CPU) is 256 us for PD (0.32x of mjx.step) and 449 us for
-passivity (0.50x), the better controller cost; the controller row now also feeds ``qpos``.
+Those controller rows fed back ``ctrl`` only, so XLA may hoist the configuration-only work
+(kinematics, mass matrix) out of the scan; loop minus bare step (CPU), an upper bound that also
+holds CassieEnv's bookkeeping (health, gait, sensors), is 256 us for PD (0.32x of mjx.step) and
+449 us for passivity (0.50x). The controller row now also feeds ``qpos`` back.
 
 The wall column is dominated by the load (the loop row ran faster than the bare step); the CPU
 column is the better measure. Session 3 (old defaults, loaded): PD controller 0.04x, passivity
@@ -93,9 +94,9 @@ def controller(env: WalkingEnv, state, steps, reps):
             ctrl, ws = ctl.step(ws, d, cmd)
             # Feed the torque back into the data so the evaluation cannot be hoisted: into
             # ``qpos`` too (by a float32 no-op XLA cannot prove), else everything that depends
-            # on the configuration only (kinematics, mass matrix) is loop-invariant and
-            # hoisted out of the scan (session 4: 102 us with ``ctrl`` only, against 256 us for
-            # loop minus bare step).
+            # on the configuration only (kinematics, mass matrix) is loop-invariant and may be
+            # hoisted out of the scan (session 4: 102 us CPU with ``ctrl`` only, against 256 us
+            # for loop minus bare step).
             qpos = d.qpos.at[7].add(1e-30 * ctrl[0])
             return (ws, d.replace(ctrl=ctrl, qpos=qpos)), None
 
