@@ -42,13 +42,33 @@ engine CPU time 0.07-0.36 s over 10 separate plans of this problem); 345-368 s s
 114-126 s CPU per trial. The bench also failed once on its own (a D-Sub set-up search at 1 mm
 error, seed 0), recovered by the unplug tree's retry.
 
-Session 3, ``plugging: arm`` with all five faults (CPU here, load 24-33; two trials finished by
-the deadline): seed 5 reached the goal with a valid output, 24 behaviors / 57 actions /
-2 replans (coupling_fault, stuck_plug), 401 s simulated, 186 s CPU; seed 0 failed: after the
-faulty 30 mm first estimate the D-Sub's wall search failed on the module face, and every later
-arm insertion "missed the port" until the replans ran out (3 replans, 217 s CPU). That run
-predates the in-hand re-perception of the grasp before each attempt (``_arm_insertion``),
-which alone does not fix the case in a one-off check.
+Sessions 3-4, ``plugging: arm`` with all five faults. Session 3 (load 20-33): 7 of 10; the three
+failures were the D-Sub on the arm never going in after the injected failed first insertion.
+The cause (session 4, reproduced with a single unplug + insert on the arm, 25 s CPU): not the
+failed attempt - a fresh insertion failed the same way at estimate errors (-0.8, 0) and
+(-0.1, 0.79) mm. The plug reached the bottom, but the bottom-out probe, which measures the tip
+through the TCP, read the pads' compliance (1.2-1.3 mm against 1.2 mm; the true tip moved
+0.4 mm) as "beside the port"; the false miss sent the search away from the port, and the jams
+that followed slid the plug 5 mm up the pads, after which no attempt could seat it. Fixed on
+the arm by a 0.5 s / 2 mm probe (``_arm_insertion.ARM_PHASE``) and, for a plug that slid in
+the fingers, a re-grasp in the insert tree's recovery branch (``ReseatConnector``: back into
+its storage port, grasped again; it measured the slip and found no re-grasp needed in the
+runs below: their simulated time did not grow by a re-grasp's ~30 s).
+
+Session 4 (commit 1669553; ``run=s4_a seed=0 trials=3``, ``s4_b seed=3 trials=2``, ``s4_c seed=5
+trials=3``, ``s4_d seed=8 trials=2``, four processes at nice 10; CPU here, 2 cores at load
+average 19-37): **10 of 10** trials with a valid module output, every fault recovered:
+moved_rack and dropped_nut and failed_insertion by their trees, coupling_fault and stuck_plug
+by one replan each (24 behaviors / 58 actions / 2 replans in every trial, 22-action plans; 7
+skill failures per trial, all injected or their consequence). Plan time, first plan: LPG wall
+0.49-1.11 s (mean 0.72; the load), engine CPU 0.069-0.097 s (thesis 0.52 s). 401.7-404.0 s
+simulated and 123-181 s CPU per trial (mean 160 s; thesis 10 min 14 s wall). Repeats of seeds 2
+and 7 in separate processes (``s4_e``, ``s4_f``) also passed. D-Sub and IEC unplugged and
+inserted on the arm (4 arm contacts per trial), BNC on the bench.
+
+``perception: fiducial`` (``MUJOCO_GL=egl``): DetectObject measures the module from its ArUco
+marker and the ports from it (``_assembly.locate_module``), instead of the sim state and the
+sampled error.
 """
 
 from __future__ import annotations
