@@ -18,9 +18,10 @@ wall (27 ms per step for the batch); both trials inserted and removed on MJX and
 (agreement 2/2), MJX search ends at 2.84 / 3.26 s against the host's 3.23 / 3.02 s (float32 MJX
 contacts move the located edges a little), unplug 0.91 s on both. ``--t-max 1.2``: compile 714 s
 wall, both in Search with the host's Meet times.
-GPU (the lead), a first check (BNC, 50 trials): ``scripts/gpu_run.sh python3
-benchmarks/insertion_mjx_bench.py --policy --category bnc --batch 50 --t-max 20 --no-host
---json $OUT/insertion_mjx_policy_bnc.json``; the full Table 5.4: ``configs/insertion_mjx_gpu.yaml``.
+GPU (the lead): ``configs/insertion_mjx_gpu.yaml`` (the experiment: one category, or all five,
+compared per trial with ``benchmarks/insertion_mjx_seed0``); this script alone: ``scripts/gpu_run.sh
+python3 benchmarks/insertion_mjx_bench.py --policy --category bnc --batch 50 --t-max 40 --no-host
+--json $OUT/insertion_mjx_policy_bnc.json``.
 
 Only the physics half of the batched Table 5.4 run: the bench of ``insertion_world`` (one port,
 the plug on a stiff 6-axis servo, F/T at the tip) is put into MJX unchanged, ``--batch`` copies
