@@ -10,14 +10,15 @@ from bttamp.trajopt import TrackConfig, track_verdict
 def test_end_reference_is_the_primitives_full_model_apex_when_given():
     k, c = 3, TrackConfig()
     target = np.tile([0.3, 0.05, 0.02], (k, 1))
-    params = {"stance": np.zeros(k, int), "target": target,
-              "end_pos": np.tile([0.0, -0.2], (k, 1)), "end_vel": np.tile([0.5, -0.5], (k, 1))}  # fmt: skip
+    params = {"stance": np.zeros(k, int), "target": target, "end_pos": np.tile([0.0, -0.2], (k, 1)),
+              "end_vel": np.tile([0.5, -0.5], (k, 1))}  # fmt: skip
     full = dict(params, end_com=target + [0.006, -0.21, 0.86],
                 end_com_vel=np.tile([0.52, -0.48, 0.0], (k, 1)))  # fmt: skip
     land = target + [0.01, -0.01, 0.0]  # touch-down 1.4 cm off the target, inside foot_tol
     end = {"fallen": np.zeros(k, bool), "ok": np.ones(k, bool), "step_count": np.ones(k, int),
            "stance": np.ones(k, int), "td_pos": land, "stance_foot": land,
-           "com": land + [0.006, -0.21, 0.86], "com_vel": np.tile([0.52, -0.48, 0.0], (k, 1))}  # fmt: skip
+           "com": land + [0.006, -0.21, 0.86],
+           "com_vel": np.tile([0.52, -0.48, 0.0], (k, 1))}  # fmt: skip
     end["com"][1, 1] += 1.5 * c.pos_tol[1]  # off the full-model apex by 1.5 lateral cells
     end["com_vel"][2, 0] += 1.5 * c.vel_tol[0]
     v = track_verdict(end, full, c)
