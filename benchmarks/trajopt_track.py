@@ -124,6 +124,9 @@ def main(argv=None) -> dict:
         v = tr.track_verdict(e, inputs)  # at the tracked step's apex (T1 after touch-down)
         vt = tr.track_verdict({key[2:]: val for key, val in e.items() if key[:2] == "t_"},
                               inputs)  # at the primitive's end time T0 + T1  # fmt: skip
+        vx = tr.track_verdict(
+            {key[2:]: val for key, val in e.items() if key[:2] == "x_"}, inputs
+        )  # when the CoM is as far past the foot as at the apex
         if j == 0:  # the first variant is the result that the experiment merges
             np.savez(out / "track_results.npz", row=inputs["row"], **v,
                      **{f"end_{key}": val for key, val in e.items()},
@@ -133,6 +136,10 @@ def main(argv=None) -> dict:
         metrics["by_variant"][f"start_phase={ph:g} hip_offset={off:g}"] = {
             "tracked": int(v["tracked"].sum()), "failed_by_reason": reasons,
             "tracked_at_end_time": int(vt["tracked"].sum()),
+            "tracked_at_crossing": int(vx["tracked"].sum()),
+            "crossing_vel_err_abs_median_mps": np.nanmedian(np.abs(vx["vel_err"]), axis=0).tolist(),
+            "crossing_time_minus_end_time_median_s": float(
+                np.nanmedian(e["x_time"] - inputs["durations"].sum(axis=1))),
             "foot_err_median_m": float(np.nanmedian(v["foot_err"])),
             "pos_err_abs_median_m": np.nanmedian(np.abs(v["pos_err"]), axis=0).tolist(),
             "vel_err_abs_median_mps": np.nanmedian(np.abs(v["vel_err"]), axis=0).tolist(),

@@ -52,8 +52,9 @@ all XLA compile (15-21 min wall at that load); the GPU command is in
 Measured (session 4, CPU here, 2 cores at load 25-37, PD law, nice 10): the 28 re-checked
 primitives of ``results/gait_library/s4_apex30`` (``swing_apex`` on: swing foot 0.11-0.13 m
 up, 0.14-0.15 m ahead of the stance foot at the start apex), one vmapped batch per run
-(28 rollouts: 164 CPU s; 84: 193 CPU s; mostly XLA compile). None fell; every rollout made
-exactly one touch-down. Per stance hip-height offset (``hip_offset``; medians over the 28):
+(28 rollouts: 164 CPU s; 56: 141 CPU s; 84: 193 CPU s; mostly XLA compile). None fell at
+offsets 0-0.14; every rollout made exactly one touch-down. Per stance hip-height offset
+(``hip_offset``; medians over the 28):
 
   =========  =======  ============  ==========  ================  ===========  ==========
   hip_offs.  tracked  foot err (m)  td CoM z    td CoM vx error   apex CoM x   apex vx
@@ -63,22 +64,27 @@ exactly one touch-down. Per stance hip-height offset (``hip_offset``; medians ov
   0.03       0        0.023         -0.022      +0.14             +0.20        +0.61
   0.06       0        0.017         +0.016      +0.09             +0.15        +0.52
   0.10       2        0.017         +0.063      +0.04             +0.09        +0.34
+  0.14       0        0.067         +0.092      -0.03             +0.01        +0.12
+  0.18       0 (2 f.) 0.121         +0.100      -0.08             -0.02        -0.08
   =========  =======  ============  ==========  ================  ===========  ==========
 
-(touch-down 3-44 ms early at offset 0, -13..+6 ms at 0.1; lateral apex errors, medians of
-|e|: 0.016-0.030 m and 0.04-0.11 m/s, about one cell). Two causes, measured: (1) the stance leg sags: the
-controller holds the hip height on the motor side (``rigid_outputs``) while the loaded
-springs shorten the real leg, so at offset 0 the CoM is 6 cm below the primitive's at the
-touch-down (0.81 against 0.87 m; the TO model's springs are rigid at rest) and the lost
+(touch-down 3-44 ms early at offset 0, -13..+6 ms at 0.1; lateral apex errors at offsets 0-0.1,
+medians of |e|: 0.016-0.030 m and 0.04-0.11 m/s, about one cell). Two causes, measured: (1) the
+stance leg sags: the controller holds the hip height on the motor side (``rigid_outputs``) while
+the loaded springs shorten the real leg, so at offset 0 the CoM is 6 cm below the primitive's at
+the touch-down (0.81 against 0.87 m; the TO model's springs are rigid at rest) and the lost
 height is forward speed; about +0.045 m of offset restores the height. (2) With the height
 matched (0.06) the touch-down state is close (vx +0.09 m/s, foot 1.7 cm) but by the next apex
-the CoM is 0.15 m past where the primitive has it at +0.5 m/s: the primitive decelerates
-after landing (0.62 -> 0.5 m/s, 0.08 of it in the plastic impact, then a LIP-like stance at
-0.88 m) and the controlled robot does not, so within one step the controller does not
-produce the primitive's post-impact CoM velocity; a taller stance (0.1) slows it (2 of 28
-tracked, 5 within two cells) at a CoM 6 cm higher than the primitive's. The sagittal cell
-(0.04 m, 0.1 m/s) is the binding test: 0-3 of 28 inside it against 7-18 inside the lateral
-position cell and 15-23 inside the lateral velocity cell.
+the CoM is 0.15 m past where the primitive has it at +0.5 m/s: the primitive decelerates after
+landing (0.62 -> 0.5 m/s, 0.08 of it in the plastic impact, then a LIP-like stance at 0.88 m)
+and the controlled robot does not, so within one step the controller does not produce the
+primitive's post-impact CoM velocity; a taller stance (0.1) slows it (2 of 28 tracked, 5 within
+two cells) at a CoM 6 cm higher than the primitive's; taller still (0.14, 0.18) the sagittal
+apex state comes inside its cell (12 / 8 of 28 in position) but the nearly straight legs miss
+the foot placement (6.7 / 12 cm) and the lateral cell (|y| 0.08 / 0.15 m), and two fall: no
+offset tracks, 0.1 is the best of those measured. The sagittal cell (0.04 m, 0.1 m/s) is the
+binding test: 0-3 of 28 inside it against 7-18 inside the lateral position cell and 15-23 inside
+the lateral velocity cell.
 """
 
 from __future__ import annotations
@@ -348,7 +354,11 @@ def track_primitives(
     ``td_com`` / ``td_com_vel`` the CoM there, NaN before it):
       - apex (unprefixed keys): the first tick T1 after the first touch-down (the new step's
         phase 0.5: the controller's own apex, whatever its touch-down timing);
-      - fixed time (``t_`` keys): the primitive's end time T0 + T1.
+      - fixed time (``t_`` keys): the primitive's end time T0 + T1;
+      - crossing (``x_`` keys): the first tick after the first touch-down at which the CoM
+        is as far past the new stance foot (sagittal) as at the primitive's end apex (the
+        keyframe as a phase-space event, thesis eq. 3.4: the apex is where the CoM is over
+        the foot placement); the initial record (step_count 0) if it never gets there.
 
     Start (``start_phase`` s0, scalar or (k,); module docstring): the swing foot w is at step
     phase s0 of a step of duration T0 / (1 - s0), so the planned touch-down is T0 later; the
@@ -402,12 +412,16 @@ def track_primitives(
     late = (base.max_phase - s0) / (1 - s0) * T[:, 0] + T[:, 1]
     n_ticks = int(np.ceil(max(late.max(), T.sum(axis=1).max()) / dt)) + 2
     end_tick = np.round(T.sum(axis=1) / dt).astype(np.int32)
+    if "end_com" in inputs:  # sagittal end-apex CoM offset from the new stance foot, m
+        ref_x = np.asarray(inputs["end_com"])[:, 0] - np.asarray(inputs["target"])[:, 0]
+    else:
+        ref_x = np.asarray(inputs["end_pos"])[:, 0]
     state0 = env.reset(jax.random.PRNGKey(0))
     idx = make_walking_controller(env.mj_model, env.sys, base, dt).indices
     scale = base.swing_phase_scale
     zero3 = jnp.zeros(3)
 
-    def one(qpos, qvel, stance, target, durations, end_vel, end_tick, s0, dh):
+    def one(qpos, qvel, stance, target, durations, end_vel, end_tick, s0, dh, ref_x):
         data = mjx.forward(env.sys, state0.pipeline_state.data.replace(qpos=qpos, qvel=qvel))
         kin = cassie_kinematics(idx, data)
         foot_z = kin.foot_pos[stance, 2]
@@ -456,7 +470,7 @@ def track_primitives(
             )  # fmt: skip
 
         def tick(carry, t):
-            st, ws, td, rec, rec_t, taken = carry
+            st, ws, td, rec, rec_t, rec_x, taken, taken_x = carry
             d = st.pipeline_state.data
             u1, ws1 = follow.step(ws, d, cmd)
             u2, ws2 = free.step(ws, d, cmd)
@@ -473,17 +487,21 @@ def track_primitives(
             rec_t = jax.tree.map(lambda a, b: jnp.where(t + 1 == end_tick, a, b), now, rec_t)
             apex = (ws.step_count == 1) & (ws.t_step >= durations[1] - 0.5 * dt) & ~taken
             rec = jax.tree.map(lambda a, b: jnp.where(apex, a, b), now, rec)
-            return (st, ws, td, rec, rec_t, taken | apex), None
+            rel = now["com"][0] - now["stance_foot"][0]  # sagittal CoM over the new foot
+            cross = (ws.step_count == 1) & (rel >= ref_x) & ~taken_x
+            rec_x = jax.tree.map(lambda a, b: jnp.where(cross, a, b), now, rec_x)
+            return (st, ws, td, rec, rec_t, rec_x, taken | apex, taken_x | cross), None
 
         td0 = dict(pos=nan3, time=jnp.full((), jnp.nan, jnp.float32), com=nan3, com_vel=nan3)
         rec0 = record(st, ws, td0)
-        carry = (st, ws, td0, rec0, rec0, jnp.zeros((), bool))
-        (_, _, _, rec, rec_t, _), _ = jax.lax.scan(tick, carry, jnp.arange(n_ticks))
-        return rec, rec_t
+        no = jnp.zeros((), bool)
+        carry = (st, ws, td0, rec0, rec0, rec0, no, no)
+        (_, _, _, rec, rec_t, rec_x, _, _), _ = jax.lax.scan(tick, carry, jnp.arange(n_ticks))
+        return rec, rec_t, rec_x
 
     run = jax.jit(jax.vmap(one))
     args = (inputs["qpos"], inputs["qvel"], inputs["stance"], inputs["target"], T,
-            inputs["end_vel"], end_tick, s0, dh)  # fmt: skip
+            inputs["end_vel"], end_tick, s0, dh, ref_x)  # fmt: skip
     args = [jnp.asarray(a, jnp.int32 if np.asarray(a).dtype.kind == "i" else jnp.float32)
             for a in args]  # fmt: skip
     size = k if batch <= 0 else batch
@@ -493,8 +511,9 @@ def track_primitives(
         n = sl[0].shape[0]
         if n < size:  # pad the last batch (one compile)
             sl = [jnp.concatenate([a, jnp.repeat(a[-1:], size - n, 0)]) for a in sl]
-        rec, rec_t = run(*sl)
+        rec, rec_t, rec_x = run(*sl)
         out = {key: np.asarray(v)[:n] for key, v in rec.items()}
         out.update({f"t_{key}": np.asarray(v)[:n] for key, v in rec_t.items()})
+        out.update({f"x_{key}": np.asarray(v)[:n] for key, v in rec_x.items()})
         parts.append(out)
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
