@@ -181,7 +181,13 @@ class WalkingConfig:
 # Per-law defaults applied by WalkingConfig.for_law (and so by the walking experiments) on
 # top of the shared fields above, which are the PD law's tuned values.
 # Passivity (session 3, MJX 60 s): T = 0.3 s at zero speed and max_step 0.8 m walked 0.5 and
-# 1.0 m/s (1.0 m/s: speed error -0.0013 m/s).
+# 1.0 m/s (1.0 m/s: speed error -0.0013 m/s). With the slope, T = 0.275 s at 0.5 m/s and the
+# 0.25 s clip from 1 m/s on. Session 4, C plant (substeps 2, 6 s, heading-rate D term on):
+# 0.5 / 1.0 m/s walked, footsteps 0.04 / 0.49 cm median; 1.5 m/s walked (6 s, substeps 1,
+# 1.7 cm); 2.0 m/s still falls: W 0.2 / 0.15 / 0.12 m fell at 3.2 / 3.9 / 4.4 s, T from
+# step_period 0.4 (0.3 s at 2 m/s) at 3.8 s (W 0.2); the first thing to go at 2 m/s is a
+# lateral footstep error alternating in sign and doubling each step (1 -> 2 -> 6 -> 9 cm),
+# the pelvis yaw grows after it.
 LAW_DEFAULTS: dict[str, dict] = {
     "pd": {},
     "passivity": {"step_period": 0.3, "max_step": 0.8},
