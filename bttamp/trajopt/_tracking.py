@@ -85,6 +85,11 @@ the foot placement (6.7 / 12 cm) and the lateral cell (|y| 0.08 / 0.15 m), and t
 offset tracks, 0.1 is the best of those measured. The sagittal cell (0.04 m, 0.1 m/s) is the
 binding test: 0-3 of 28 inside it against 7-18 inside the lateral position cell and 15-23 inside
 the lateral velocity cell.
+
+The apex as a phase-space event instead of a time (``x_`` records: the CoM as far past the
+new foot as at the primitive's end apex; offset 0.1, 28 rollouts, 128 CPU s): reached 0.11 s
+before T0 + T1 (median) at vx +0.26 m/s and |vy| 0.24 m/s off, 2 tracked again - the errors
+are in the dynamics, not in when the verdict looks.
 """
 
 from __future__ import annotations
