@@ -21,10 +21,12 @@ start; ``--laws pd passivity``), batch 1, per robot-tick, wall / CPU (user+sys):
   passivity mjx.step 6484 / 907 us; controller 506 / 113 us (0.08x / 0.12x);
             loop 3112 / 1356 us (CPU 1.50x), RTF 0.16 wall (0.37 by CPU time)
 
-Those controller rows fed back ``ctrl`` only, so XLA may hoist the configuration-only work
-(kinematics, mass matrix) out of the scan; loop minus bare step (CPU), an upper bound that also
-holds CassieEnv's bookkeeping (health, gait, sensors), is 256 us for PD (0.32x of mjx.step) and
-449 us for passivity (0.50x). The controller row now also feeds ``qpos`` back.
+Loop minus bare step (CPU) is 256 us for PD and 449 us for passivity, but it also holds
+CassieEnv's bookkeeping (health, gait contacts, sensors). Rerun of PD with the controller row also
+feeding ``qpos`` back (so no configuration-only work can be hoisted; load 10-16): mjx.step 459 /
+451 us, controller 417 / 94 us (CPU 0.21x), loop 2383 / 755 us (CPU 1.67x), RTF 1.09 / 0.21 for
+bare step / loop by wall. The controller's CPU cost did not change (94 against 102 us), so
+nothing was hoisted; CPU time itself varies ~2x with the load (mjx.step 802 against 451 us).
 
 The wall column is dominated by the load (the loop row ran faster than the bare step); the CPU
 column is the better measure. Session 3 (old defaults, loaded): PD controller 0.04x, passivity
