@@ -14,6 +14,9 @@
 # 37 / 64 (270 deg 13 / 32); with speed_integral_gain 0 (270 deg only, 16): 10 / 16.
 # 'speeds=[0.0,1.0]' (run=s4_pd_v00_v10, 128 trials, 432 s CPU): 0 m/s 27 / 64 (42 %, 31-54 %),
 # 1.0 m/s 24 / 64 (38 %, 27-50 %); toward the stance foot 3 / 32 and 0 / 32.
+# walking.law=passivity n_phases=8 seeds=1 (run=s4_pas_v05_16, control at 3969370: T 0.3 s,
+# max_step 0.8 m, hip-yaw D term; 165 s CPU): 16 / 16 up and recovered (Wilson 81-100 %), 8 / 8
+# toward the stance foot.
 experiment: push_demo
 run: walking
 controller: walking
