@@ -97,7 +97,19 @@ instructions and nothing measurable of its time. The ceiling of derivative lever
 split of one candidate (Hessian 1.40 s, Jacobian 0.46 s, MUMPS factorisations and solves
 1.08 s, the rest of IPOPT 0.2 s, of 3.1 s; 31 iterations), free derivatives would leave
 ~1.3 s of IPOPT plus ~0.35 s of initial guess per candidate, so 1.6 CPU s per candidate needs
-fewer iterations (or a cheaper factorisation) as well.
+fewer iterations (or a cheaper factorisation) as well. MUMPS without its scalings
+(``mumps_permuting_scaling``/``mumps_scaling`` 0) made that rest 59-130 ms per iteration
+against 38-44 ms. An earlier stall stop is no lever: of the 342 candidates the stall-100 sweep
+(``results/gait_library/full_stall100``, 348 solved) found feasible, 49 needed more than 40
+iterations, 26 more than 50, 11 more than 60 and 1 more than 80, and its 4 stall stops took 56
+of its 1550 CPU s. Sample (``benchmarks/trajopt_sample.py --n 10``, swing_apex off, the two
+runs side by side at load 33 falling to 11): "graph" 5.31 CPU s per candidate (39.6
+iterations; Hessian 17.7 s, Jacobian 5.5 s of 53.1 s), the block Hessian 5.42 (39.8
+iterations; Hessian 12.9 s): the difference is candidate 29, a borderline stall (61 iterations
+and feasible in one run, stalled at 60 after 16.2 CPU s in the other; the full run stalled it),
+without which 4.72 against 4.23 CPU s (-10 %). With swing_apex on and blocks for both
+derivatives: 4.12 CPU s, 30.6 iterations, 9 of 10 feasible (Hessian 10.5 s, Jacobian 3.2 s of
+41.2 s, load 14 to 12).
 """
 
 from __future__ import annotations
