@@ -5,9 +5,10 @@
 # loaded machine; resumable: rerun the same command (a new run=NAME with the sweep/ folder of
 # an old run copied in re-exports its table without solving). The exported table follows the
 # MuJoCo re-check; track_results=PATH (from benchmarks/trajopt_track.py on a GPU) adds the
-# MJX tracking stage. Session 4: OWSConfig's block Hessian/Jacobian (the default, same
-# matrices) cut the Hessian 30 % and the Jacobian 25 %: ~3.2-3.5 CPU s per candidate on the
-# easy candidates of the sample (load 13-23), still above the 1.6 of a 10-minute run.
+# MJX tracking stage. Session 4: OWSConfig.stage_hessian "compiled" (the default; per-stage
+# Hessian/Jacobian blocks, the dynamics ones as gcc -O1 C cached in ~/.cache/bttamp/casadi,
+# ~4 CPU min once per machine) gave 2.04 CPU s per candidate on 6 easy sample candidates
+# with swing_apex on (2.73 uncompiled, load 11-14); the 10-minute target needs ~1.6.
 experiment: gait_library
 run: full
 crossed_limit: -1

@@ -109,7 +109,11 @@ iterations; Hessian 12.9 s): the difference is candidate 29, a borderline stall 
 and feasible in one run, stalled at 60 after 16.2 CPU s in the other; the full run stalled it),
 without which 4.72 against 4.23 CPU s (-10 %). With swing_apex on and blocks for both
 derivatives: 4.12 CPU s, 30.6 iterations, 9 of 10 feasible (Hessian 10.5 s, Jacobian 3.2 s of
-41.2 s, load 14 to 12).
+41.2 s, load 14 to 12). Compiled (``--n 6``, swing_apex on, load 11): 2.04 CPU s per candidate
+against 2.73 with "blocks" on the same 6 (load 14 to 12), the same iterations (23, 29, 37, 31,
+17, 23) and verdicts (all feasible); Hessian 2.71 s against 5.44 s, Jacobian 0.89 s against
+1.66 s of the 6 candidates. gcc -O1 took 96-99 CPU s per dynamics Hessian block (one per
+stance leg; 8 MB of C), the two Jacobian blocks less; the cache makes that once per machine.
 """
 
 from __future__ import annotations
@@ -202,11 +206,13 @@ class OWSConfig:
     # Hessian leaves out (NLPBuilder.lagrangian_hessian; () is the exact Hessian): the rows and
     # their Jacobian stay exact, only the Newton steps change (module docstring, session 4)
     hessian_skip: tuple[str, ...] = ()
-    # how IPOPT's Lagrangian Hessian is evaluated (the same matrix each way): "graph", casadi's
-    # Hessian of the expanded NLP; "blocks", the dynamics rows' part as one Hessian block per
-    # stage point (StageBlock) through casadi's virtual machine; "compiled", those blocks as C
-    # (system gcc, cached in ~/.cache/bttamp/casadi; falls back to "blocks" with a warning)
-    stage_hessian: str = "blocks"
+    # how IPOPT's Lagrangian Hessian and constraint Jacobian are evaluated (the same matrices
+    # each way): "graph", casadi's derivatives of the expanded NLP; "blocks", the dynamics and
+    # between-knot collision rows as one block per stage point (StageBlock) through casadi's
+    # virtual machine; "compiled", the dynamics blocks as C (system gcc -O1, cached in
+    # ~/.cache/bttamp/casadi: ~4 CPU min once per machine; without gcc "blocks", with a
+    # warning). The tests use "blocks" (tests/trajopt/conftest.py).
+    stage_hessian: str = "compiled"
     # Apex swing-foot pose (``OWSProblem._swing_apex``): at both keyframes the swing foot is
     # mid-swing, its toe and heel swing_apex_height above the ground (m, lowest capsule point)
     # and its centre within swing_apex_box = (|dx|, |dy|) m of the stance-foot centre. Off,
