@@ -4,6 +4,7 @@ Cheap (no MJX compile): the config semantics are checked against their definitio
 rate against a finite difference of the ZYX yaw along the body-frame angular velocity.
 """
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -45,10 +46,9 @@ def test_parse_override_public_and_old_name():
 def test_pelvis_yaw_rate_matches_finite_difference():
     rng = np.random.default_rng(0)
     h = 1e-6
-    for _ in range(5):
-        rot = Rotation.from_euler("ZYX", rng.uniform(-0.6, 0.6, 3))
-        omega = rng.normal(size=3)
-        ahead = rot * Rotation.from_rotvec(omega * h)  # body-frame rate: R exp([w] h)
-        fd = (ahead.as_euler("ZYX")[0] - rot.as_euler("ZYX")[0]) / h
-        got = float(pelvis_yaw_rate(jnp.asarray(rot.as_matrix()), jnp.asarray(omega)))
-        np.testing.assert_allclose(got, fd, rtol=1e-4, atol=1e-5)
+    rots = Rotation.from_euler("ZYX", rng.uniform(-0.6, 0.6, (5, 3)))
+    omegas = rng.normal(size=(5, 3))
+    ahead = rots * Rotation.from_rotvec(omegas * h)  # body-frame rate: R exp([w] h)
+    fd = (ahead.as_euler("ZYX")[:, 0] - rots.as_euler("ZYX")[:, 0]) / h
+    got = jax.vmap(pelvis_yaw_rate)(jnp.asarray(rots.as_matrix()), jnp.asarray(omegas))
+    np.testing.assert_allclose(np.asarray(got), fd, rtol=1e-4, atol=1e-5)
