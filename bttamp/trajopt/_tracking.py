@@ -89,7 +89,9 @@ the lateral velocity cell.
 The apex as a phase-space event instead of a time (``x_`` records: the CoM as far past the
 new foot as at the primitive's end apex; offset 0.1, 28 rollouts, 128 CPU s): reached 0.11 s
 before T0 + T1 (median) at vx +0.26 m/s and |vy| 0.24 m/s off, 2 tracked again - the errors
-are in the dynamics, not in when the verdict looks.
+are in the dynamics, not in when the verdict looks. The passivity law (offsets 0.1 / 0.06,
+56 rollouts, 214 CPU s): 0 tracked; sagittal apex errors about the PD law's (x +0.11 / +0.13
+m, vx +0.33 / +0.42 m/s), lateral position worse (|y| 0.06 m, 4 of 28 inside the cell).
 """
 
 from __future__ import annotations
