@@ -7,8 +7,8 @@
 # MuJoCo re-check; track_results=PATH (from benchmarks/trajopt_track.py on a GPU) adds the
 # MJX tracking stage. Session 4: OWSConfig.stage_hessian "compiled" (the default; per-stage
 # Hessian/Jacobian blocks, the dynamics ones as gcc -O1 C cached in ~/.cache/bttamp/casadi,
-# ~4 CPU min once per machine) gave 2.04 CPU s per candidate on 6 easy sample candidates
-# with swing_apex on (2.73 uncompiled, load 11-14); the 10-minute target needs ~1.6.
+# ~4 CPU min once per machine): the 20-candidate sample 2.92 CPU s per candidate with
+# swing_apex on, 3.12 off (load 7; 4.52 before), so ~15-20 min on 2 idle cores, not 10.
 experiment: gait_library
 run: full
 crossed_limit: -1

@@ -114,6 +114,16 @@ against 2.73 with "blocks" on the same 6 (load 14 to 12), the same iterations (2
 17, 23) and verdicts (all feasible); Hessian 2.71 s against 5.44 s, Jacobian 0.89 s against
 1.66 s of the 6 candidates. gcc -O1 took 96-99 CPU s per dynamics Hessian block (one per
 stance leg; 8 MB of C), the two Jacobian blocks less; the cache makes that once per machine.
+The whole sample of 20, compiled, load 7 (session 3's "graph" baseline rerun this session at
+load 0.2 to 11: 4.52 CPU s, 36.05 iterations, Hessian 32.8 s and Jacobian 10.5 s of 90.3 s):
+swing_apex off 3.12 CPU s per candidate (35.2 iterations, 17 feasible, 19 of 20 verdicts as
+the full run: candidate 190 feasible after 70 iterations where it had stalled), Hessian 12.0 s
+and Jacobian 3.9 s of 62.4 s; swing_apex on 2.92 CPU s (33.55 iterations, 16 of 20 feasible).
+What is left, 46.5 s of the 62.4, is IPOPT + MUMPS + the initial guess, unchanged by the
+derivatives, and half of it is spent on the 3-4 hard candidates: 200+ ms per iteration there
+(candidates 29, 190: 8-13.5 s each) against 40-60 ms on the easy ones, which is where the
+next lever is (fewer factorisations per iteration or a better scaled NLP: inf_du reaches 1e9
+and IPOPT's Hessian regularisation 1e4 on easy candidates too).
 """
 
 from __future__ import annotations
