@@ -15,6 +15,7 @@ termination: feasible
 max_iter: 150
 stall_iter: 100
 stall_viol: 0.1
+swing_apex: false   # solved before the apex swing-foot rows existed (session 3): keeps resuming
 warm_start: false
 workers: 0
 chunk_size: 4
