@@ -187,7 +187,8 @@ class WalkingConfig:
 # 1.7 cm); 2.0 m/s still falls: W 0.2 / 0.15 / 0.12 m fell at 3.2 / 3.9 / 4.4 s, T from
 # step_period 0.4 (0.3 s at 2 m/s) at 3.8 s (W 0.2); the first thing to go at 2 m/s is a
 # lateral footstep error alternating in sign and doubling each step (1 -> 2 -> 6 -> 9 cm),
-# the pelvis yaw grows after it.
+# the pelvis yaw grows after it. W 0.12 with a 4 s ramp (instead of 2 s) fell at 7.2 s, with
+# freeze_phase 0.7 at 7.0 s; doubling the swing-roll gains did not help (4.1 s).
 LAW_DEFAULTS: dict[str, dict] = {
     "pd": {},
     "passivity": {"step_period": 0.3, "max_step": 0.8},
