@@ -17,6 +17,9 @@
 # walking.law=passivity n_phases=8 seeds=1 (run=s4_pas_v05_16, control at 3969370: T 0.3 s,
 # max_step 0.8 m, hip-yaw D term; 165 s CPU): 16 / 16 up and recovered (Wilson 81-100 %), 8 / 8
 # toward the stance foot.
+# PD + ALIP with walking.step_period=0.3 (T 0.275 s at 0.5 m/s instead of 0.395 s; same 16 phases
+# per direction, runs s4_pd_v05_T03_r / _l, 170 s CPU): 32 / 32 up and recovered (Wilson 89-100 %):
+# the step time, i.e. how soon the push-side foot swings, decides the stance-side pushes.
 experiment: push_demo
 run: walking
 controller: walking
