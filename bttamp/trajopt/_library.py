@@ -112,9 +112,14 @@ _WORKER: dict = {}
 
 
 def _init_worker(config: OWSConfig, stances: tuple[str, ...] = ()) -> None:
-    _WORKER["problem"] = OWSProblem(config)
-    for leg in stances:  # build the NLPs before the first solve is timed
-        _WORKER["problem"].solver(leg)
+    # An exception escaping a Pool initializer kills the worker and the Pool respawns it
+    # forever; keep it and raise it from the first chunk instead (the parent's .get() re-raises).
+    try:
+        _WORKER["problem"] = OWSProblem(config)
+        for leg in stances:  # build the NLPs before the first solve is timed
+            _WORKER["problem"].solver(leg)
+    except Exception as err:  # noqa: BLE001 - re-raised by _run_chunk
+        _WORKER["error"] = err
 
 
 def _empty(config: OWSConfig, n: int) -> dict[str, np.ndarray]:
@@ -201,6 +206,9 @@ def solve_chunk(
 
 def _run_chunk(args):
     k, cands, seeds, scale, cold_retry, warm_start = args
+    if "error" in _WORKER:
+        err = _WORKER["error"]
+        raise LibraryError(f"a solver worker failed to start: {err}") from err
     return k, solve_chunk(_WORKER["problem"], cands, seeds, scale, cold_retry, warm_start)
 
 

@@ -288,3 +288,18 @@ def test_order_candidates_chains_neighbours():
     for k in range(len(order) - 1):
         d = np.linalg.norm(Z[order[k + 1 :]] - Z[order[k]], axis=1)
         assert d[0] == d.min()
+
+
+def test_a_worker_that_cannot_start_fails_the_chunk_instead_of_respawning(monkeypatch):
+    # An exception escaping a multiprocessing Pool initializer kills the worker and the Pool
+    # respawns it forever (seen with MENAGERIE_ROOT unset offline): it must surface instead.
+    from bttamp.trajopt import _library
+
+    def no_model(config):
+        raise FileNotFoundError("agility_cassie not found")
+
+    monkeypatch.setattr(_library, "OWSProblem", no_model)
+    monkeypatch.setattr(_library, "_WORKER", {})
+    _library._init_worker(None, ("left",))
+    with pytest.raises(_library.LibraryError, match="agility_cassie not found"):
+        _library._run_chunk((0, [], [], None, False, False))
