@@ -68,7 +68,9 @@ inserted on the arm (4 arm contacts per trial), BNC on the bench.
 
 ``perception: fiducial`` (``MUJOCO_GL=egl``): DetectObject measures the module from its ArUco
 marker and the ports from it (``_assembly.locate_module``), instead of the sim state and the
-sampled error.
+sampled error. Untested in the whole task: a seed-0 trial with it (commit 8743e83, load 17-37)
+had used 21.8 CPU min without finishing (a sim-state trial: 2-3) and was stopped; the cause
+was not found.
 """
 
 from __future__ import annotations
