@@ -237,7 +237,7 @@ def to_full_state(
             break
     _kin(full, d, qpos)
     r, J = _connect_rows(full, d)
-    if np.abs(r).max() > 1e-6:
+    if np.abs(r).max() > 1e-4:  # the feasibility stop holds the TO's own loop rows to 1e-4
         raise ValueError(f"to_full_state: connect equalities left open by {np.abs(r).max():.3g} m "
                          "(the TO loops do not close in the full model)")  # fmt: skip
     qvel[free] = -np.linalg.lstsq(J[:, free], J[:, ~free] @ qvel[~free], rcond=None)[0]
