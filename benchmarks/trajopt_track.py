@@ -109,7 +109,7 @@ def main(argv=None) -> dict:
     s0 = np.repeat([ph for ph, _ in variants], k)
     dh = np.repeat([d for _, d in variants], k)
     t0, c0 = time.perf_counter(), time.process_time()
-    end = tr.track_primitives(tiled, walking=WalkingConfig(law=a.law), batch=a.batch,
+    end = tr.track_primitives(tiled, walking=WalkingConfig.for_law(a.law), batch=a.batch,
                               match_height=not a.gait_height, start_phase=s0,
                               hip_offset=dh)  # fmt: skip
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0

@@ -142,7 +142,7 @@ def main():
         f" {'cpu us/tick':>12} {'cpu x mjx':>10}"
     )
     for law in args.laws:
-        env = WalkingEnv(cassie, WalkingConfig(law=law))
+        env = WalkingEnv(cassie, WalkingConfig.for_law(law))
         one = jax.jit(env.reset)(jax.random.PRNGKey(0))
         # A walking state (0.5 s of stepping in place) rather than the home pose.
         one = jax.jit(_settle(env))(one)

@@ -259,7 +259,7 @@ def _track_stage(cfg: Config, lib, keep: np.ndarray, out: RunDir):
         from bttamp.control import WalkingConfig
 
         t0 = time.perf_counter()
-        end = track_primitives(inputs, env=env, walking=WalkingConfig(law=cfg.track_law),
+        end = track_primitives(inputs, env=env, walking=WalkingConfig.for_law(cfg.track_law),
                                batch=cfg.track_batch, start_phase=cfg.track_start_phase,
                                hip_offset=cfg.track_hip_offset)  # fmt: skip
         v = track_verdict(end, inputs)
