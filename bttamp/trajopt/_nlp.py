@@ -176,17 +176,13 @@ class NLPBuilder:
         d = built["nlp"]
         x, p = d["x"], d.get("p", ca.MX.sym("p", 0))
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", d["g"].shape[0])
-        by_group = {b.group: b for b in blocks}
-        lag, i, offset = lam_f * d["f"], 0, {}
+        offset = self._group_offsets(blocks, "lagrangian_hessian")
+        blocked = {b.group for b in blocks}
+        lag = lam_f * d["f"]
         for name, e, _, _ in self._g:
-            n = e.shape[0]
-            offset[name] = (i, n)
-            if constraints and name not in by_group and not name.startswith(tuple(skip)):
+            i, n = offset[name]
+            if constraints and name not in blocked and not name.startswith(tuple(skip)):
                 lag += ca.dot(lam_g[i : i + n], e)
-            i += n
-        missing = sorted(set(by_group) - set(offset))
-        if missing:
-            raise ValueError(f"lagrangian_hessian: blocks name unknown constraint groups {missing}")
         fun = ca.Function("lagrangian", [x, p, lam_f, lam_g], [lag]).expand()
         nx = x.shape[0]
         xs, ps = ca.SX.sym("x", nx), ca.SX.sym("p", p.shape[0])
@@ -200,12 +196,9 @@ class NLPBuilder:
                 raise ValueError(f"lagrangian_hessian: block {b.group!r} ({b.fn.name()}: z "
                                  f"{b.fn.size_in(0)}, lam {b.fn.size_in(1)}) does not fit its "
                                  f"{n} rows over {P} stage points")  # fmt: skip
-            rows, cols = b.fn.sparsity_out(0).get_triplet()
-            rows, cols = np.asarray(rows), np.asarray(cols)
-            for k in range(P):
-                zi = b.z_index[:, k]
-                args = [xs[zi.tolist()], lgs[i0 + k * r : i0 + (k + 1) * r]]
-                hk = b.fn(*args, *([] if b.data is None else [ca.DM(b.data[:, k])]))
+            for k, zi, rows, cols in _stages(b):
+                lam_k = lgs[i0 + k * r : i0 + (k + 1) * r]
+                hk = b.fn(xs[zi.tolist()], lam_k, *_stage_data(b, k))
                 gi, gj = zi[rows], zi[cols]
                 hess += ca.SX.triplet(np.minimum(gi, gj).tolist(), np.maximum(gi, gj).tolist(),
                                       hk.nz[:], nx, nx)  # fmt: skip
@@ -220,19 +213,11 @@ class NLPBuilder:
         """
         d = built["nlp"]
         x, p = d["x"], d.get("p", ca.MX.sym("p", 0))
-        by_group = {b.group: b for b in blocks}
-        parts, offset, i = [], {}, 0
-        for name, e, _, _ in self._g:
-            offset[name] = (i, e.shape[0])
-            parts.append(ca.MX.zeros(e.shape[0]) if name in by_group else e)
-            i += e.shape[0]
-        missing = sorted(set(by_group) - set(offset))
-        if missing:
-            raise ValueError(
-                f"constraint_jacobian: blocks name unknown constraint groups {missing}"
-            )
+        offset = self._group_offsets(blocks, "constraint_jacobian")
+        blocked = {b.group for b in blocks}
+        parts = [ca.MX.zeros(e.shape[0]) if name in blocked else e for name, e, _, _ in self._g]
         fun = ca.Function("g_rest", [x, p], [d["g"], ca.vertcat(*parts)]).expand()
-        nx, ng = x.shape[0], i
+        nx, ng = x.shape[0], d["g"].shape[0]
         xs, ps = ca.SX.sym("x", nx), ca.SX.sym("p", p.shape[0])
         g, rest = fun(xs, ps)
         jac = ca.jacobian(rest, xs)
@@ -244,15 +229,23 @@ class NLPBuilder:
                 raise ValueError(f"constraint_jacobian: block {b.group!r} ({b.fn.name()}: "
                                  f"{b.fn.size_out(0)}) does not fit its {n} rows over {P} "
                                  f"stage points")  # fmt: skip
-            rows, cols = b.fn.sparsity_out(0).get_triplet()
-            rows, cols = np.asarray(rows), np.asarray(cols)
-            for k in range(P):
-                zi = b.z_index[:, k]
-                args = [xs[zi.tolist()], *([] if b.data is None else [ca.DM(b.data[:, k])])]
-                jk = b.fn(*args)
+            for k, zi, rows, cols in _stages(b):
+                jk = b.fn(xs[zi.tolist()], *_stage_data(b, k))
                 jac += ca.SX.triplet((i0 + k * r + rows).tolist(), zi[cols].tolist(), jk.nz[:],
                                      ng, nx)  # fmt: skip
         return ca.Function("nlp_jac_g", [xs, ps], [g, jac], ["x", "p"], ["g", "jac_g_x"])
+
+    def _group_offsets(self, blocks: tuple[StageBlock, ...], caller: str) -> dict:
+        """``{group: (first row, rows)}`` of every constraint group; ``blocks`` must name
+        known groups (a ValueError from ``caller`` lists the unknown ones)."""
+        offset, i = {}, 0
+        for name, e, _, _ in self._g:
+            offset[name] = (i, e.shape[0])
+            i += e.shape[0]
+        missing = sorted({b.group for b in blocks} - set(offset))
+        if missing:
+            raise ValueError(f"{caller}: blocks name unknown constraint groups {missing}")
+        return offset
 
     def pack(self, values: dict[str, np.ndarray]) -> np.ndarray:
         """Flattens named blocks (missing blocks are zero) into the x vector."""
@@ -289,3 +282,16 @@ class NLPBuilder:
 
 def _bad(name, b, n):
     raise ValueError(f"constraint {name!r}: bound of size {np.size(b)} for {n} rows")
+
+
+def _stages(b: StageBlock):
+    """Per stage point k of ``b``: ``(k, its stage variables' x indices, the block output's
+    (rows, cols) nonzero pattern)``."""
+    rows, cols = (np.asarray(t) for t in b.fn.sparsity_out(0).get_triplet())
+    for k in range(b.z_index.shape[1]):
+        yield k, b.z_index[:, k], rows, cols
+
+
+def _stage_data(b: StageBlock, k: int) -> list:
+    """The block's per-stage constant argument at stage point k ([] without data)."""
+    return [] if b.data is None else [ca.DM(b.data[:, k])]
