@@ -461,9 +461,9 @@ def make_walking_controller(
             if cfg.passivity_base_rate:  # swing rates: true pelvis twist, rigid swing leg
                 rate_rigid = measured_base_output_rates(out.jac, tmap, data.qvel, perm)
                 de = jnp.where(_TORSO_SLOTS | _STANCE_LEG_SLOT, rate_full, rate_rigid) - dy_d
-                de_q = solve(de)
             if cfg.passivity_heading_rate:
                 de = de.at[1].set(-pelvis_yaw_rate(kin.pelvis_rot, data.qvel[3:6]))
+            if cfg.passivity_base_rate or cfg.passivity_heading_rate:
                 de_q = solve(de)
             extra = output_rate if cfg.passivity_jdot else None
             red, mbar_rate, jdot_qd = reduced_model_rate(
