@@ -53,8 +53,9 @@ from typing import Literal
 import numpy as np
 
 from bttamp.config import ExperimentConfig
-from bttamp.experiments.insertion_table import THESIS, _error, wilson
+from bttamp.experiments.insertion_table import THESIS, _error
 from bttamp.results import RunDir
+from bttamp.sweep import wilson_interval
 
 PHASES6 = ("Meet", "Search", "Embed", "Lock", "Unlock", "Unplug")
 
@@ -227,7 +228,7 @@ def _stats(rows, cat, plant, phase):
     return (
         len(ok),
         float(ok.mean()),
-        wilson(int(ok.sum()), len(ok)),
+        wilson_interval(int(ok.sum()), len(ok)),
         (float(ts.mean()) if len(ts) else float("nan")),
     )
 

@@ -4,7 +4,7 @@ Per category, ``trials`` insertions and removals with the hole-position error dr
 (radius uniform, direction uniform) up to ``position_error`` x the connector diagonal and each
 orientation error (roll, pitch, yaw) uniform in +-``angle_error_deg``; variants cycle through
 ``variants``. Reported per phase: the fraction of trials that completed it with its Wilson
-95 % score interval (``wilson``), and the mean cumulative time at its end, beside the thesis
+95 % score interval (``bttamp.sweep.wilson_interval``), and the mean cumulative time at its end, beside the thesis
 table. Phase parameters (``PhaseParams``: gains, speeds, timeouts, attempts) are overridden by
 name in ``phase_params``; the pull test's travel limit comes from each connector's lock
 geometry (``insertion_contact.pull_travel``).
@@ -41,6 +41,7 @@ import numpy as np
 
 from bttamp.config import ExperimentConfig
 from bttamp.results import RunDir
+from bttamp.sweep import wilson_interval
 
 THESIS = {  # Table 5.4: (time s, success %) per phase, None = N/A
     "dsub": {"Meet": (2.5, 100), "Search": (6.2, 100), "Embed": (6.7, 100)},
@@ -68,22 +69,6 @@ class Config(ExperimentConfig):
     heatmap_categories: list[str] = ["dsub", "bnc"]
     meet: Literal["linear", "pbvs"] = "linear"  # pbvs: insertion_pbvs (hand camera, marker)
     pbvs_sensor: Literal["camera", "noisy"] = "noisy"  # camera: MUJOCO_GL=egl renders
-
-
-def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k/n (default 95 %, z = Phi^-1(0.975)).
-
-        (p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n),  p = k/n
-
-    the bounds are the two proportions whose normal-approximation test at level z just accepts
-    k/n. Returns (lo, hi); (0, 1) for n = 0.
-    """
-    if n == 0:
-        return 0.0, 1.0
-    p, z2 = k / n, z * z
-    c = (p + z2 / (2 * n)) / (1 + z2 / n)
-    h = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
-    return max(0.0, c - h), min(1.0, c + h)
 
 
 def _error(rng, diag, pos_frac, ang):
@@ -153,7 +138,7 @@ def run(cfg: Config, out: RunDir) -> dict:
             ok = np.array([r.ok[p] for _, _, r in res])
             ts = np.array([r.time[p] for _, _, r in res if r.ok[p]])
             th = THESIS.get(cat, {}).get(p)
-            lo, hi = wilson(int(ok.sum()), len(ok))
+            lo, hi = wilson_interval(int(ok.sum()), len(ok))
             table["category"].append(cat)
             table["phase"].append(p)
             table["n"].append(len(ok))

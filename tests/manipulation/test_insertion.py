@@ -330,7 +330,7 @@ def test_phase_params_override_by_name_and_bad_ones_are_named():
 def test_wilson_interval_solves_its_defining_equation():
     from scipy.optimize import brentq
 
-    from bttamp.experiments.insertion_table import wilson
+    from bttamp.sweep import wilson_interval as wilson
 
     z = 1.959963984540054
     for k, n in ((0, 5), (3, 5), (5, 5), (24, 25), (48, 50)):
