@@ -100,6 +100,8 @@ def batched_walks(
     record_every: int,
     reset_args: Callable[[jax.Array], tuple] | None = None,
     config_index: np.ndarray | None = None,
+    chunk_s: float | None = None,
+    on_chunk: Callable[[object, float], None] | None = None,
 ):
     """Walks a batch: robot i follows ``schedule(time, params[i])`` from seed ``seeds[i]``.
 
@@ -112,6 +114,10 @@ def batched_walks(
       reset_args: optional params row -> extra arguments of ``inner_env.reset``.
       config_index: (batch,) int, robot i runs ``walking_config[config_index[i]]`` (all the
         controllers in one rollout, see ``_SelectController``).
+      chunk_s: simulated seconds per jitted call (None: the whole run in one call). Every
+        chunk reuses one compile; a long run then reports progress and a cut run keeps the
+        chunks it finished (``on_chunk``).
+      on_chunk: called after each chunk with (the NumPy log so far, simulated seconds done).
 
     Returns:
       ``WalkLog`` of NumPy arrays with leading axes (batch, records).
@@ -135,19 +141,39 @@ def batched_walks(
     steps = int(round(duration_s / env.dt))
     steps -= steps % record_every
 
-    def one(p, seed, which):
+    chunk = steps if chunk_s is None else int(round(chunk_s / env.dt))
+    chunk = max(record_every, chunk - chunk % record_every)
+    if steps % chunk:
+        raise ValueError(
+            f"walk_common.batched_walks: chunk_s={chunk_s} s must divide duration_s={duration_s} s "
+            f"into whole chunks of {record_every}-tick records"
+        )
+
+    def start(p, seed, which):
         args = () if reset_args is None else reset_args(p)
         state = env.reset(jax.random.PRNGKey(seed), *args)
-        state = state.replace(info={**state.info, "config_index": which})
-        policy = command_policy(lambda t: schedule(t, p))
-        return rollout(env, policy, state, None, steps, record, record_every)[2]
+        return state.replace(info={**state.info, "config_index": which})
 
-    out = jax.jit(jax.vmap(one))(
-        jnp.asarray(params, jnp.float32),
-        jnp.asarray(seeds, jnp.uint32),
-        jnp.asarray(config_index, jnp.int32),
-    )
-    return jax.tree.map(np.asarray, out)
+    def advance(p, state):
+        policy = command_policy(lambda t: schedule(t, p))
+        state, _, trace = rollout(env, policy, state, None, chunk, record, record_every)
+        return state, trace
+
+    args = (jnp.asarray(params, jnp.float32), jnp.asarray(seeds, jnp.uint32),
+            jnp.asarray(config_index, jnp.int32))  # fmt: skip
+    if chunk == steps and on_chunk is None:  # one call: reset and rollout in one compile
+        trace = jax.jit(jax.vmap(lambda p, s, w: advance(p, start(p, s, w))[1]))(*args)
+        return jax.tree.map(np.asarray, trace)
+    p, state = args[0], jax.jit(jax.vmap(start))(*args)
+    advance = jax.jit(jax.vmap(advance))
+    traces = []
+    for k in range(steps // chunk):
+        state, trace = advance(p, state)
+        traces.append(jax.tree.map(np.asarray, trace))
+        if on_chunk is not None:
+            done = jax.tree.map(lambda *xs: np.concatenate(xs, axis=1), *traces)
+            on_chunk(done, (k + 1) * chunk * env.dt)
+    return jax.tree.map(lambda *xs: np.concatenate(xs, axis=1), *traces)
 
 
 def split_log(log, i: int):

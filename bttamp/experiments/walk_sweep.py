@@ -42,6 +42,7 @@ class Config(ExperimentConfig):
     duration_s: float = pydantic.Field(5.0, gt=0)  # simulated time, s
     settle_s: float = pydantic.Field(1.0, ge=0)  # metrics start this long after the ramp, s
     record_every: int = pydantic.Field(10, ge=1)  # control ticks per record
+    chunk_s: float | None = pydantic.Field(None, gt=0)  # s per jitted call; None: one call
     walking: WalkingSection = WalkingSection()
     sim: CassieSimSection = CassieSimSection(init_qpos_noise=0.01)
 
@@ -62,22 +63,33 @@ def run(cfg: Config, out: RunDir) -> dict:
     ramps = speeds / cfg.accel
     params = np.stack([speeds, ramps], axis=1)
     seeds = cfg.seed * 1000 + np.arange(len(speeds))
-    rows: dict[str, list] = {}
-    traces = {}
     # All laws in one batched rollout (one compile; each robot runs its law's controller).
     n, configs = len(speeds), [cfg.walking.walking_config(law=law) for law in cfg.laws]
+
+    def summarise(log):
+        rows: dict[str, list] = {}
+        for li, law in enumerate(cfg.laws):
+            for b, v in enumerate(speeds):
+                s = walk_summary(split_log(log, li * n + b), float(ramps[b]) + cfg.settle_s)
+                row = {"law": law, "speed": float(v), "seed": int(seeds[b]), **s}
+                for k, x in row.items():
+                    rows.setdefault(k, []).append(x)
+        return rows
+
+    def progress(log, done_s):  # a cut run keeps the table of the chunks it finished
+        out.save_table("per_robot_partial", {k: np.asarray(v) for k, v in summarise(log).items()})
+        print(f"walk_sweep: {done_s:.1f} / {cfg.duration_s:g} s simulated", flush=True)
+
     log = batched_walks(inner, configs, _schedule, np.tile(params, (len(cfg.laws), 1)),
                         np.tile(seeds, len(cfg.laws)), cfg.duration_s, cfg.record_every,
-                        config_index=np.repeat(np.arange(len(cfg.laws)), n))  # fmt: skip
+                        config_index=np.repeat(np.arange(len(cfg.laws)), n),
+                        chunk_s=cfg.chunk_s, on_chunk=progress if cfg.chunk_s else None)  # fmt: skip
+    rows = summarise(log)
     top = int(np.argmax(speeds))
+    traces = {}
     for li, law in enumerate(cfg.laws):
         r = li * n + top
         traces[law] = (log.time[r], log.com_vel[r, :, 0], log.command[r, :, 0])
-        for b, v in enumerate(speeds):
-            s = walk_summary(split_log(log, li * n + b), float(ramps[b]) + cfg.settle_s)
-            row = {"law": law, "speed": float(v), "seed": int(seeds[b]), **s}
-            for k, x in row.items():
-                rows.setdefault(k, []).append(x)
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.5))
     law_col = np.asarray(rows["law"])
     for law in cfg.laws:
