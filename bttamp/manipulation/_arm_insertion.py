@@ -59,16 +59,28 @@ __all__ = [
     "ArmInsertionMotion",
     "ArmInsertionPlant",
     "HeldPlug",
+    "grasp_on_arm",
+    "grasp_rise",
     "grasp_slip",
     "reseat_on_arm",
     "tip_wrench",
 ]
 
-ARM_LOCKS = ("none",)
+ARM_LOCKS = ("none", "twist")
 # m: the 2F-85's pads swing 8.6 mm below the pinch point as they close and reach 18 mm below
 # it; at the handle's centre they closed on the port walls (0.7 mm wider than the handle)
 # instead of the handle. 6 mm higher their lower edge is level with the handle's bottom.
 GRASP_RISE = 0.006
+# m, grasp height by lock type where it differs from ``GRASP_RISE``. BNC (twist): at 4-6 mm
+# one 2F-85 pad closed on the handle along a single line (measured, session 5: two contacts
+# of 24 N at one height on the left pad, against 8 contacts of 5-6 N over the whole face on the
+# right), a line the plug pivots about; the twist's lateral contact forces then tilted it
+# 0.35-0.44 rad in the pads and the extraction stalled ("still locked"). At 0 mm and below both
+# pads lie flat on the handle faces (8 contacts each) and the unlock turns with 0.004-0.009 rad
+# of tilt; measured unplug from storage: rise 0.004 ok but 0.084 rad tilt, 0.002 failed,
+# 0.000/-0.002/-0.006 ok. -2 mm sits in the middle of the clean range (the pads reach 2 mm
+# below the handle, beside the sleeve, which is narrower).
+GRASP_RISE_LOCK = {"twist": -0.002}
 # The fingers hold the plug by friction: a contact torque pivots it in the pads, so rotating
 # the TCP to null the torque (the phases' compliant rotations, made for the bench's rigid
 # grasp) winds the wrist up without relieving it (measured: 0.5 rad in a search). On the arm
@@ -223,6 +235,12 @@ class ArmInsertionPlant:
         return Obs(self.world.time, x, self.motion.lam.copy(), self.mouth - float(x[2]))
 
 
+def grasp_rise(g: ac.ConnectorGeometry) -> float:
+    """m, the nominal grasp height of connector ``g`` above its handle's centre
+    (``GRASP_RISE_LOCK`` by lock type, else ``GRASP_RISE``)."""
+    return GRASP_RISE_LOCK.get(g.lock, GRASP_RISE)
+
+
 def grasp_pose(world, body: str, rise: float = GRASP_RISE) -> np.ndarray:
     """(4, 4) TCP pose grasping plug ``body`` by its handle, ``rise`` m above the handle's
     centre (the ``_grasp`` site)."""
@@ -289,25 +307,26 @@ def _home_port(world, body: str) -> str | None:
     return name
 
 
-def unplug_on_arm(skill, g: ac.ConnectorGeometry, body: str, hover: float, timeout=30.0,
-                  home: str | None = None, rise: float = GRASP_RISE):  # fmt: skip
-    """Generator (a skill's body): grasp plug ``body`` in its port by the handle (``rise`` m
-    above the handle's centre; the nominal grasp, ``HeldPlug.T_grasp``, is at ``GRASP_RISE``),
-    Unlock and Extract it with the phases on the arm, lift it ``hover`` m; leaves
-    ``world.held`` set (``home``: the port it came from, default the one it sits in).
-
-    The hole frame is where the robot holds the plug: the tip (from the grasp) shifted back
-    by the seated offset - the fingers locate the plug, no port estimate is needed."""
+def grasp_on_arm(skill, g: ac.ConnectorGeometry, body: str, hover: float,
+                 home: str | None = None, rise: float | None = None):  # fmt: skip
+    """Generator: open, come down over plug ``body`` in its port and close the fingers on its
+    handle (``rise`` m above the handle's centre, default and NaN: the nominal grasp
+    ``grasp_rise(g)``, where ``HeldPlug.T_grasp`` is); leaves ``world.held`` set (``home``: the
+    port it came from, default the one it sits in). Returns (``ArmInsertionPlant`` on the plug
+    with the hole frame where the robot holds it, ``InsertionMemory``): the tip (from the
+    grasp) shifted back by the seated offset - the fingers locate the plug, no port estimate
+    is needed."""
     from bttamp.manipulation._skills import gripper
     from bttamp.manipulation.skills.insertion_phases import InsertionMemory
-    from bttamp.manipulation.skills.insertion_tree import unplug_tree
 
     w = skill.world
     check_lock(g)
     if getattr(w, "held", None) is not None:
         raise SkillError(f"cannot unplug {body}: {w.held.body} is in the fingers")
+    nominal = grasp_rise(g)
+    rise = nominal if rise is None or not np.isfinite(rise) else float(rise)
     T = grasp_pose(w, body, rise)
-    T_nominal = np.linalg.inv(grasp_pose(w, body)) @ tip_pose(w, body)
+    T_nominal = np.linalg.inv(grasp_pose(w, body, nominal)) @ tip_pose(w, body)
     up = se3([0, 0, hover], np.eye(3))
     yield from gripper(skill, "open")
     yield from skill.move(up @ T, allow=(body,))
@@ -320,13 +339,24 @@ def unplug_on_arm(skill, g: ac.ConnectorGeometry, body: str, hover: float, timeo
     T_tip = w.tcp_pose() @ plug.T_tip
     T_hole = T_tip @ se3([0, 0, -ac.insert_offset(g)], np.eye(3))
     motion = w.run(ArmInsertionMotion(w, plug, T_hole))
-    plant = ArmInsertionPlant(w, motion, g)
-    mem = InsertionMemory()
+    return ArmInsertionPlant(w, motion, g), InsertionMemory()
+
+
+def unplug_on_arm(skill, g: ac.ConnectorGeometry, body: str, hover: float, timeout=30.0,
+                  home: str | None = None, rise: float | None = None):  # fmt: skip
+    """Generator (a skill's body): grasp plug ``body`` in its port by the handle
+    (``grasp_on_arm``), Unlock and Extract it with the phases on the arm, lift it ``hover``
+    m; leaves ``world.held`` set."""
+    from bttamp.manipulation.skills.insertion_tree import unplug_tree
+
+    w = skill.world
+    plant, mem = yield from grasp_on_arm(skill, g, body, hover, home, rise)
     status, reason = yield from run_phases(w, plant, unplug_tree(), _params(g), mem, timeout)
     w.stop()
     if status != SUCCESS:
         raise SkillError(f"unplug of {body} on the arm failed: {reason}")
-    yield from skill.move(up @ w.tcp_pose(commanded=True), v=0.05, allow=(body,))
+    yield from skill.move(se3([0, 0, hover], np.eye(3)) @ w.tcp_pose(commanded=True), v=0.05,
+                          allow=(body,))  # fmt: skip
 
 
 def insert_on_arm(skill, g: ac.ConnectorGeometry, port_body: str, error, hover: float,

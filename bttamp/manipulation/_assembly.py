@@ -562,7 +562,8 @@ class UnplugConnector(_Connector):
     DESCRIPTION = "unplug a connector from a port (insertion bench for the contact phase)"
     KIND = "unplug"
     PORTS = (*_Connector.PORTS,
-             _I("grasp_rise", _F, ai.GRASP_RISE, "m, arm grasp height above the handle centre"))  # fmt: skip
+             _I("grasp_rise", _F, math.nan, "m, arm grasp height above the handle centre; "
+                "NaN: the connector's nominal (_arm_insertion.grasp_rise)"))  # fmt: skip
 
 
 @register
