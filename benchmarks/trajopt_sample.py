@@ -1,10 +1,15 @@
 """CPU cost of the gait library per candidate on a fixed sample, against the full run's verdicts.
 
-The sample: 16 solver-feasible candidates evenly spaced through the full library's solving
-order plus 4 it found infeasible (stall stops), all cold-started as the library does. Per
-candidate it prints the verdict (and whether it agrees with ``results/gait_library/full``),
-IPOPT iterations, CPU s of the whole candidate (initial guess + solve, this process, all
-threads) and IPOPT's split: Hessian, constraint Jacobian, the rest (linear solver and IPOPT).
+The sample (``--ref s4``, the default; ``sample_s5``): 40 candidates of the session-4 full run
+``results/gait_library/full_s4`` - 16 solver-feasible that failed its MuJoCo re-check, 16 that
+passed, 8 stall stops - evenly spaced through the solving order, all cold-started as the
+library does; ``--ref s3``: session 3's 20 of ``results/gait_library/full`` (swing_apex off).
+Per candidate it prints the reference class, the verdict, the MuJoCo re-check
+(``recheck_library``'s gate, not timed), IPOPT iterations, CPU s of the whole candidate
+(initial guess + solve, this process, all threads) and IPOPT's split: Hessian, constraint
+Jacobian, the rest (linear solver and IPOPT). ``weighted_cpu_per_candidate_s`` weights the
+three classes' means by their sizes in the full run (562 passed, 106 failed, 67 infeasible):
+the expected CPU s per candidate of a full run.
 ``--rows`` picks other positions (e.g. the full run's stall stops with ``--set stall_iter=0``,
 to check whether they are truly infeasible).
 
@@ -19,6 +24,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import json
 import os
 import pathlib
 import time
@@ -28,13 +34,32 @@ os.environ.setdefault("MENAGERIE_ROOT", "/work/shared/menagerie")
 import numpy as np  # noqa: E402
 
 FULL = pathlib.Path("results/gait_library/full/candidates.csv")
+FULL_S4 = pathlib.Path("results/gait_library/full_s4/candidates.csv")
 INFEASIBLE = (29, 190, 511, 700)  # stall stops of the full run (positions in solving order)
 
 
 def sample(rows) -> list[int]:
+    """Session 3's sample of 20 (of ``results/gait_library/full``)."""
     feas = [i for i, r in enumerate(rows) if r["feasible"] == "True"]
     pick = [feas[int(k)] for k in np.linspace(0, len(feas) - 1, 16)]
     return sorted(pick + list(INFEASIBLE))
+
+
+def sample_s5(rows) -> list[int]:
+    """Session 5's sample of 40 (of ``results/gait_library/full_s4``): 16 candidates that were
+    solver-feasible but failed the MuJoCo re-check, 16 that passed and 8 stall stops, each set
+    evenly spaced through the solving order (so spread over the grid)."""
+    feas = np.array([r["feasible"] == "True" for r in rows])
+    ok = np.array([r["check_passed"] == "True" for r in rows])
+    spread = lambda idx, n: [int(idx[int(k)]) for k in np.linspace(0, len(idx) - 1, n)]
+    return sorted(spread(np.flatnonzero(feas & ~ok), 16) + spread(np.flatnonzero(feas & ok), 16)
+                  + spread(np.flatnonzero(~feas), 8))  # fmt: skip
+
+
+def _class(r) -> str:
+    if r["feasible"] != "True":
+        return "infeasible"
+    return "passed" if r.get("check_passed", "True") == "True" else "failed"
 
 
 def _value(v: str):
@@ -50,20 +75,28 @@ def _value(v: str):
 
 def main(argv=None) -> dict:
     from bttamp.experiments.gait_library import Config, candidates, ows_config
-    from bttamp.trajopt import OWSProblem
+    from bttamp.trajopt import RECHECKS, OWSProblem, verify_solution
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--n", type=int, default=20, help="first n of the sample")
+    ap.add_argument("--n", type=int, default=40, help="first n of the sample")
     ap.add_argument("--ipopt", nargs="*", default=[], help="extra IPOPT options name=value")
     ap.add_argument("--set", nargs="*", default=[], help="OWSConfig fields name=value")
     ap.add_argument("--rows", type=int, nargs="*", help="these solving-order positions instead")
+    ap.add_argument(
+        "--ref",
+        choices=("s3", "s4"),
+        default="s4",
+        help="s4: sample_s5 of full_s4 (default); s3: sample of full (session 3)",
+    )
+    ap.add_argument("--json", default="", help="also write the summary here")
     a = ap.parse_args(argv)
-    rows = list(csv.DictReader(FULL.open()))
-    cfg = Config(crossed_limit=-1, wide_limit=-1)
+    rows = list(csv.DictReader((FULL_S4 if a.ref == "s4" else FULL).open()))
+    cfg = Config(crossed_limit=-1, wide_limit=-1, swing_apex=a.ref == "s4")
     cands = candidates(cfg)
     assert len(cands) == len(rows), "the full run's candidate list changed"
     extra = tuple((k, _value(v)) for k, v in (s.split("=", 1) for s in a.ipopt))
     fields = {k: _value(v) for k, v in (s.split("=", 1) for s in a.set)}
+    fields = {k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()}
     ows = dataclasses.replace(ows_config(cfg), ipopt_extra=extra, **fields)
     load0 = os.getloadavg()
     c0 = time.process_time()
@@ -71,8 +104,10 @@ def main(argv=None) -> dict:
     prob.solver("left")
     build = time.process_time() - c0
     print(f"build {build:.1f} CPU s; config {fields} ipopt {dict(extra)}", flush=True)
-    out = {"cpu": [], "iter": [], "agree": [], "feasible": [], "hess": [], "jac": []}
-    for i in a.rows if a.rows else sample(rows)[: a.n]:
+    keys = ("cpu", "iter", "agree", "feasible", "passed", "hess", "jac", "drift", "cls")
+    out = {k: [] for k in keys}
+    picks = a.rows if a.rows else (sample_s5(rows) if a.ref == "s4" else sample(rows))[: a.n]
+    for i in picks:
         tr = cands[i].transition
         c0 = time.process_time()
         sol = prob.solve(tr)
@@ -80,24 +115,46 @@ def main(argv=None) -> dict:
         st = prob.solver(tr.stance)[0].stats()
         hess, jac = st.get("t_proc_nlp_hess_l", 0.0), st.get("t_proc_nlp_jac_g", 0.0)
         ref = rows[i]["feasible"] == "True"
-        out["cpu"].append(cpu)
-        out["iter"].append(sol.iterations)
-        out["agree"].append(sol.feasible == ref)
-        out["feasible"].append(sol.feasible)
-        out["hess"].append(hess)
-        out["jac"].append(jac)
-        print(f"{i:4d} {sol.feasible!s:5} (full run {ref!s:5}) it {sol.iterations:3d} "
-              f"cpu {cpu:5.2f} hess {hess:4.2f} jac {jac:4.2f} rest {cpu - hess - jac:4.2f} "
-              f"{sol.reason[:70]}", flush=True)  # fmt: skip
-    cpu = np.array(out["cpu"])
+        passed, drift, why = False, np.nan, ""
+        if sol.feasible:  # recheck_library's gate (not timed)
+            ck = verify_solution(prob, tr, sol, dense=40)
+            passed = (all(ck[k] <= 1e-3 for k in RECHECKS) and ck["collision_margin"] >= -1e-3
+                      and ck["torque_excess"] <= 1e-3)  # fmt: skip
+            drift = ck["stance_drift"]
+            why = "" if passed else " ".join(
+                f"{k}={ck[k]:.2g}" for k in (*RECHECKS, "collision_margin") if
+                (ck[k] < -1e-3 if k == "collision_margin" else ck[k] > 1e-3))  # fmt: skip
+        for k, v in zip(keys, (cpu, sol.iterations, sol.feasible == ref, sol.feasible, passed,
+                               hess, jac, drift, _class(rows[i])), strict=True):  # fmt: skip
+            out[k].append(v)
+        print(f"{i:4d} {_class(rows[i]):10} {sol.feasible!s:5} pass {passed!s:5} "
+              f"it {sol.iterations:3d} cpu {cpu:5.2f} hess {hess:4.2f} jac {jac:4.2f} "
+              f"rest {cpu - hess - jac:4.2f} drift {drift * 1e3:5.2f} mm {why}"
+              f"{sol.reason[:60]}", flush=True)  # fmt: skip
+    cpu, cls = np.array(out["cpu"]), np.array(out["cls"])
     res = {
         "n": len(cpu), "cpu_mean_s": float(cpu.mean()), "cpu_total_s": float(cpu.sum()),
         "iterations_mean": float(np.mean(out["iter"])), "agree": int(np.sum(out["agree"])),
-        "feasible": int(np.sum(out["feasible"])), "hess_s": float(np.sum(out["hess"])),
-        "jac_s": float(np.sum(out["jac"])), "load_start": load0, "load": os.getloadavg(),
-        "build_cpu_s": build,
+        "feasible": int(np.sum(out["feasible"])), "passed": int(np.sum(out["passed"])),
+        "hess_s": float(np.sum(out["hess"])), "jac_s": float(np.sum(out["jac"])),
+        "load_start": load0, "load": os.getloadavg(), "build_cpu_s": build,
     }  # fmt: skip
+    for c in ("passed", "failed", "infeasible"):  # by the reference run's verdict
+        m = cls == c
+        if m.any():
+            res[f"{c}_n"] = int(m.sum())
+            res[f"{c}_cpu_mean_s"] = float(cpu[m].mean())
+            res[f"{c}_feasible"] = int(np.sum(np.array(out["feasible"])[m]))
+            res[f"{c}_passed"] = int(np.sum(np.array(out["passed"])[m]))
+    if a.ref == "s4" and not a.rows:  # per-class means weighted by the full run's class sizes
+        full = np.array([_class(r) for r in rows])
+        w = {c: int((full == c).sum()) for c in ("passed", "failed", "infeasible")}
+        if all(f"{c}_n" in res for c in w):
+            est = sum(w[c] * res[f"{c}_cpu_mean_s"] for c in w) / len(rows)
+            res["weighted_cpu_per_candidate_s"] = float(est)
     print(res, flush=True)
+    if a.json:
+        pathlib.Path(a.json).write_text(json.dumps(res, indent=1))
     return res
 
 

@@ -68,6 +68,9 @@ class Config(ExperimentConfig):
     # OWSConfig.swing_apex: the swing foot mid-swing at both apexes (height, box around the
     # stance foot); false reproduces (and resumes) the sweeps solved before it existed
     swing_apex: bool = True
+    # OWSConfig.stance_hold: how the stance foot is held between the knots ("knots" reproduces
+    # and resumes the sweeps solved before session 5)
+    stance_hold: str = "knots"
     warm_start: bool = False  # warm-start from neighbours (measured slower than cold)
     cold_retry: bool = True  # retry a failed warm start cold
     order: bool = True  # chain candidates by boundary-parameter distance
@@ -119,7 +122,7 @@ def ows_config(cfg: Config):
     return OWSConfig(n_intervals=cfg.n_intervals, collision_substeps=cfg.collision_substeps,
                      termination=cfg.termination, max_iter=cfg.max_iter,
                      stall_iter=cfg.stall_iter, stall_viol=cfg.stall_viol,
-                     swing_apex=cfg.swing_apex)  # fmt: skip
+                     swing_apex=cfg.swing_apex, stance_hold=cfg.stance_hold)  # fmt: skip
 
 
 def run(cfg: Config, out: RunDir) -> dict:

@@ -205,6 +205,12 @@ class OWSConfig:
     print_level: int = 0  # IPOPT verbosity (0: quiet)
     linear_solver: str = "mumps"
     knot_position_constraints: bool = True  # stance foot and rods also at every knot
+    # how the stance foot is held between the knots (besides the acceleration rows at every
+    # stage point): "knots", position rows at the knots only (sessions 1-4: the
+    # Hermite-Simpson midpoints drifted up to 11.6 mm); "midpoints", position rows at the
+    # midpoints too (every stage point); "velocity", velocity rows J_c v = 0 at every stage
+    # point (module docstring, session 5)
+    stance_hold: str = "knots"
     expand: bool = True  # expand the NLP to SX (3.6x faster IPOPT, 2.4x slower build)
     mu_init: float = 0.1  # IPOPT mu_init of cold starts (IPOPT's default)
     # cold guess: torques/forces by least squares on the dynamics rows (measured: 307 IPOPT
@@ -244,6 +250,9 @@ class OWSConfig:
         if self.stage_hessian not in ("graph", "blocks", "compiled"):
             raise ValueError(f"OWSConfig.stage_hessian: expected 'graph', 'blocks' or 'compiled', "
                              f"got {self.stage_hessian!r}")  # fmt: skip
+        if self.stance_hold not in STANCE_HOLDS:
+            raise ValueError(f"OWSConfig.stance_hold: expected one of {STANCE_HOLDS}, got "
+                             f"{self.stance_hold!r}")  # fmt: skip
         if self.termination not in ("optimal", "feasible"):
             raise ValueError(
                 f"OWSConfig.termination: expected 'optimal' or 'feasible', got {self.termination!r}"
@@ -257,12 +266,17 @@ class OWSConfig:
         # The gait library fingerprints sweeps by this repr: with swing_apex off the swing-apex
         # fields are left out, so folders solved before they existed (the same NLP) resume.
         skip = () if self.swing_apex else _SWING_APEX_FIELDS
+        skip += tuple(k for k, v in _OLD_DEFAULTS.items() if getattr(self, k) == v)
         items = ", ".join(f"{f.name}={getattr(self, f.name)!r}"
                           for f in dataclasses.fields(self) if f.name not in skip)  # fmt: skip
         return f"{type(self).__name__}({items})"
 
 
 _SWING_APEX_FIELDS = ("swing_apex", "swing_apex_height", "swing_apex_box")
+# fields added after sweeps were solved, at the value that reproduces those sweeps' NLP: left
+# out of the repr (the sweep fingerprint) at that value, so the old folders keep resuming
+_OLD_DEFAULTS = {"stance_hold": "knots"}
+STANCE_HOLDS = ("knots", "midpoints", "velocity")
 
 
 class Keyframe(NamedTuple):
@@ -407,7 +421,13 @@ class OWSProblem:
         lim, mg = ca.DM(fns.actuator_limit), self.mass * 9.81
         u = ca.diag(lim) @ U
         res = fns.dynamics[stance].map(P)(Q, V, A, u, mg * LC, 100.0 * LL)
-        nlp.constrain(f"dynamics{j}", res)
+        k = len(tab.tau) - 1
+        bound = np.zeros(res.shape, float)  # (nv + N_CONTACT + N_LOOP, P), all equalities
+        if c.stance_hold == "midpoints" and k > 1:
+            # position rows replace the stance-foot acceleration rows at the midpoints (both
+            # would be redundant in the limit of a cubic foot path): rows left unbounded
+            bound[fns.nv : fns.nv + N_CONTACT, [i for i in range(P) if i % k]] = np.inf
+        nlp.constrain(f"dynamics{j}", res, -bound.ravel(order="F"), bound.ravel(order="F"))
         h = T / N
         X, F = ca.vertcat(Q, V).T, ca.vertcat(V, A).T
         nlp.constrain(f"collocation{j}", collocation_defects(tab, X, F, h))
@@ -416,6 +436,15 @@ class OWSProblem:
             target = ca.repmat(self._foot_target(centre), 1, N)
             nlp.constrain(f"stance_pos_knots{j}", fns.contact_pos[stance].map(N)(Qk) - target)
             nlp.constrain(f"loop_pos_knots{j}", fns.loop_pos.map(N)(Qk))
+        if c.stance_hold == "midpoints" and k > 1:  # the stage points between the knots
+            inner = [i for i in range(P) if i % k]
+            Qm = Q[:, inner]
+            target = ca.repmat(self._foot_target(centre), 1, len(inner))
+            nlp.constrain(f"stance_pos_mid{j}", fns.contact_pos[stance].map(len(inner))(Qm)
+                          - target)  # fmt: skip
+        elif c.stance_hold == "velocity":  # J_c v = 0 at every stage point but the first
+            nlp.constrain(f"stance_vel_stages{j}",
+                          fns.contact_vel[stance].map(P - 1)(Q[:, 1:], V[:, 1:]))  # fmt: skip
         self._friction(nlp, f"friction{j}", LC)
         feet = fns.feet.map(P)(Q)  # (3, 4 P): toe, heel of left, then right
         sw = 2 * LEGS.index(_other(stance))
