@@ -19,8 +19,10 @@ host_strategy: edge     # their search: edge (insertion_table) or spiral
 phases_table: results/insertion_table/s3_edge40_seed0  # host phases' per-trial results (seed 0)
 mjx: false              # JAX policy on MJX, one batched rollout per category; GPU: mjx=true
 mjx_trials: null        # per category (null: all)
-mjx_chunk: 100          # control periods (5 physics steps each) per scan chunk
-mjx_parallel_compile: true  # compile all categories at once (threads), then roll out each
+mjx_chunk: 100          # control periods (5 physics steps each) per call of the jitted chunk
+mjx_parallel_compile: true  # compile all rollouts at once (threads); each rolls out when compiled
+mjx_merge: true         # categories of one MJX structure (D-Sub, IEC, HDMI) in one rollout
+mjx_deadline_s: null    # wall s after the MJX start when rollouts stop (rows of ended trials kept)
 t_max: 60.0             # s simulated, longest trial
 host_trials: null       # per category on the host plants (null: all)
 host_categories: []     # host plants run only these ([]: all; the sampler always draws all)

@@ -1,20 +1,25 @@
 # Table 5.4 as batched MJX rollouts (GPU): the JAX insertion policy (bt.compile tick with the
-# edge search + compliance controller) on the MJX bench, ONE rollout of 50 trials per category
-# (the variants share one MJX structure: make_bench(visual=False)), the five compiled at once in
-# threads; per-trial outcomes compared with the same policy on the C-MuJoCo host and with the
-# host phases (insertion_table s3_edge40_seed0), both in benchmarks/insertion_mjx_seed0.
-#   full:  scripts/gpu_run.sh python3 -m bttamp.cli run configs/insertion_mjx_gpu.yaml results_dir=$OUT
-#   short: scripts/gpu_run.sh python3 -m bttamp.cli run configs/insertion_mjx_gpu.yaml run=gpu_bnc \
-#            mjx_categories=[bnc] results_dir=$OUT
-# (on the same warm machine the full run then finds the BNC compile in .jaxcache). A rollout
-# ends when all its trials have ended or at t_max: 40 s covers every seed-0 host trial (slowest
-# insert + unplug 32 s, a BNC) and bounds the time of a batch with a stuck trial.
-# results: $OUT/insertion_mjx/<run>/ (mjx_trials.jsonl per trial, trials.csv, table_5_4.csv,
-# metrics.json: mjx_compile_s/<cat>, mjx_rollout_s/<cat>, mjx_compile_wall_s, agreement/...)
-# CPU check here (2 cores, load ~30): mjx_categories=[dsub,rj45] mjx_trials=2 t_max=1.5 ran end to
-# end: two compiles in threads 1846 s wall (278 CPU s for the whole run), rollouts 10 / 22 s; the
-# agreement with the 60 s host outcomes is 0/4 there by construction (all four still in Search
-# at 1.5 s, the host ones done); results/insertion_mjx/s4_cpu_check.
+# edge search + compliance controller) on the MJX bench, all 50 trials of a category in ONE
+# rollout (the variants share one MJX structure: make_bench(visual=False); with mjx_merge the
+# D-Sub, IEC and HDMI benches share one too: one rollout of 150 trials, one compile); the
+# rollouts compile at once in threads and each rolls out when its compile is done. The rollout
+# is a jitted chunk of mjx_chunk control periods called from a Python loop: each trial's row is
+# written to mjx_trials.jsonl in the chunk it ends (a cut run keeps them; the same command
+# resumes in the same folder), each chunk's progress to mjx_progress.jsonl and stdout. Per-trial
+# outcomes compared with the same policy on the C-MuJoCo host and with the host phases
+# (insertion_table s3_edge40_seed0), both in benchmarks/insertion_mjx_seed0.
+#   short: scripts/gpu_run.sh timeout -s INT -k 20 500 python3 -m bttamp.cli run configs/insertion_mjx_gpu.yaml \
+#            run=gpu_bnc mjx_categories=[bnc] results_dir=results/gpu; cp -r results/gpu/insertion_mjx $OUT/
+#   full:  the same without run=/mjx_categories= (run gpu); on the same warm machine the BNC
+#          compile is a .jaxcache hit. Exact commands: /work/briefs/gpu_requests/insgpu.txt.
+# A rollout ends when all its trials have ended or at t_max: 40 s covers every seed-0 host trial
+# (slowest insert + unplug 32 s, a BNC) and bounds the time of a batch with a stuck trial.
+# results: <results_dir>/insertion_mjx/<run>/ (mjx_trials.jsonl, mjx_progress.jsonl, trials.csv,
+# table_5_4.csv, agreement.csv, metrics.json: mjx_build_s/<rollout>, mjx_compile_s/<rollout>,
+# mjx_rollout_s/<rollout>, agreement/...)
+# CPU check here (session 5, 2 cores at load 4-7): mjx_categories=[dsub,iec] mjx_trials=1
+# t_max=2 mjx_chunk=50: one merged rollout, compile 108 s wall, rollout 4.4 s wall (200 control
+# periods); both trials in Search at 2 s with the host's Meet times (0.50, 0.52 s).
 experiment: insertion_mjx
 run: gpu
 categories: [dsub, iec, bnc, rj45, hdmi]
@@ -33,7 +38,9 @@ phases_table: ""
 mjx: true
 mjx_trials: null
 mjx_categories: []
-mjx_chunk: 100
+mjx_chunk: 100           # control periods (10 ms each: 1 s simulated) per call of the jitted chunk
 mjx_parallel_compile: true
+mjx_merge: true          # D-Sub, IEC, HDMI benches share one MJX structure: one rollout of 150, one compile
+mjx_deadline_s: 400      # wall s after the MJX start: rollouts stop there, finished trials' rows kept
 t_max: 40.0             # s simulated (see above)
 import_dirs: [benchmarks/insertion_mjx_seed0]

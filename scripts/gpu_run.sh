@@ -19,5 +19,6 @@ fi
 export PYTHONPATH="/tmp/site:$PWD${PYTHONPATH:+:$PYTHONPATH}"
 export MENAGERIE_ROOT="$PWD/.assets/menagerie"
 export JAX_COMPILATION_CACHE_DIR="$PWD/.jaxcache" MUJOCO_GL="${MUJOCO_GL:-$gl}"
+export XLA_FLAGS="--xla_gpu_autotune_level=0${XLA_FLAGS:+ $XLA_FLAGS}"  # no GEMM autotuning at compile (MJX: small dots); given XLA_FLAGS win
 grep -qx '/.jaxcache/' .git/info/exclude 2>/dev/null || echo /.jaxcache/ >> .git/info/exclude
 exec "$@"

@@ -81,8 +81,10 @@ class Config(ExperimentConfig):
     mjx: bool = False  # the JAX policy on the MJX bench, one batched rollout per category
     mjx_trials: int | None = None  # per category, the first ones (None: all)
     mjx_categories: list[str] = []  # MJX runs only these (the sampler draws all); []: all
-    mjx_chunk: int = 100  # control periods per scan chunk
+    mjx_chunk: int = 100  # control periods per call of the jitted chunk function (1: no scan)
     mjx_parallel_compile: bool = True  # compile every category's rollout at once (threads)
+    mjx_merge: bool = True  # categories of one MJX structure in one rollout (one compile)
+    mjx_deadline_s: float | None = None  # wall s after the MJX start: rollouts stop (rows kept)
     t_max: float = 60.0  # s simulated: longest trial of a rollout (host and MJX)
     import_dirs: list[str] = []  # run folders whose <plant>_trials.jsonl merge in (e.g. a GPU run)
     cached_only: bool = False  # run nothing: tables from the trials found in import_dirs
@@ -116,12 +118,15 @@ def _load(path, done) -> None:
             done[(r["category"], r["index"])] = r["outcome"]
 
 
-def _resumable(cfg, out, plant, trials, fn) -> None:
-    """Runs ``fn(group) -> outcomes`` for every group of trials (``_groups``) not yet in
+def _resumable(cfg, out, plant, trials, fn, start=None) -> None:
+    """Runs ``fn(todo, emit)`` for every group of trials (``_groups``) not yet in
     ``<run>/<plant>_trials.jsonl`` or in the same file of a folder of ``cfg.import_dirs`` (one
     JSON line per finished trial, so a stopped run resumes where it stopped, and runs of one
     plant made elsewhere, e.g. the MJX rollouts on a GPU, merge in), and stores each outcome
-    under ``trial[plant]``."""
+    under ``trial[plant]``. ``fn`` calls ``emit(trial, outcome)`` as each trial ends (its line
+    is written then: a batched rollout cut short keeps the trials it finished); a trial it
+    never emits stays without an outcome. ``start(todos)``, if given, first gets the list of
+    the non-empty ``todo`` lists (e.g. to compile the batched rollouts at once)."""
     import pathlib
 
     path = out.path / f"{plant}_trials.jsonl"
@@ -135,18 +140,25 @@ def _resumable(cfg, out, plant, trials, fn) -> None:
             if key not in own:
                 f.write(json.dumps({"category": key[0], "index": key[1], "outcome": o}) + "\n")
         done.update(own)
-        for group in _groups(cfg, trials, plant):
-            todo = [t for t in group if (t["category"], t["index"]) not in done]
-            todo = [] if cfg.cached_only else todo
-            for t, o in zip(todo, fn(todo) if todo else [], strict=True):
-                key = (t["category"], t["index"])
-                o = {"ok": {k: bool(v) for k, v in o["ok"].items()},
-                     "time": {k: float(v) for k, v in o["time"].items()},
-                     "removed": bool(o["removed"])}  # fmt: skip
-                f.write(json.dumps({"category": key[0], "index": key[1], "outcome": o}) + "\n")
-                f.flush()
-                done[key] = o
-                print(f"{plant} {key[0]} {key[1]}: {_final(o['ok'])}", flush=True)
+
+        def emit(t, o):
+            key = (t["category"], t["index"])
+            o = {"ok": {k: bool(v) for k, v in o["ok"].items()},
+                 "time": {k: float(v) for k, v in o["time"].items()},
+                 "removed": bool(o["removed"])}  # fmt: skip
+            f.write(json.dumps({"category": key[0], "index": key[1], "outcome": o}) + "\n")
+            f.flush()
+            done[key] = o
+            print(f"{plant} {key[0]} {key[1]}: {_final(o['ok'])}", flush=True)
+
+        groups = _groups(cfg, trials, plant)
+        todos = [[] if cfg.cached_only else [t for t in g if (t["category"], t["index"]) not in done]
+                 for g in groups]  # fmt: skip
+        if start is not None:
+            start([td for td in todos if td])
+        for group, todo in zip(groups, todos, strict=True):
+            if todo:
+                fn(todo, emit)
             for t in group:
                 key = (t["category"], t["index"])
                 if key in done:
@@ -172,15 +184,29 @@ def _import_rest(cfg, trials) -> None:
 def _groups(cfg, trials, plant):
     """Host plants: one trial at a time, per category (``host_categories``) the first
     ``host_trials``; MJX: per category (``mjx_categories``) the first ``mjx_trials``, one group
-    (one batched rollout, all variants) per category."""
+    (one batched rollout, all variants) per category; with ``mjx_merge`` the categories whose
+    benches share one MJX structure (``structure_key``: D-Sub, IEC, HDMI) are one group."""
     if plant != "mjx":
         n, cats = cfg.host_trials, cfg.host_categories or cfg.categories
         return [[t] for t in trials if (n is None or t["index"] < n) and t["category"] in cats]
-    out = []
+    out = {}
     for cat in cfg.mjx_categories or cfg.categories:
         sel = [t for t in trials if t["category"] == cat]
-        out.append(sel if cfg.mjx_trials is None else sel[: cfg.mjx_trials])
-    return out
+        sel = sel if cfg.mjx_trials is None else sel[: cfg.mjx_trials]
+        if sel:
+            out.setdefault(_structure(sel[0]["g"]) if cfg.mjx_merge else cat, []).extend(sel)
+    return list(out.values())
+
+
+def _structure(g) -> str:
+    from bttamp.manipulation.skills.insertion_jax_plant import structure_key
+
+    return structure_key(g)
+
+
+def _name(group) -> str:
+    """A rollout's name: its categories joined by '+'."""
+    return "+".join(dict.fromkeys(t["category"] for t in group))
 
 
 def phases_from_table(cfg, trials, folder) -> None:
@@ -261,8 +287,9 @@ def run(cfg: Config, out: RunDir) -> dict:
     if cfg.host:
         c0, w0 = time.process_time(), time.perf_counter()
 
-        def host(group):
-            return [run_host(policy, t["g"], t["err"], phase, t_max=cfg.t_max)[0] for t in group]
+        def host(group, emit):
+            for t in group:
+                emit(t, run_host(policy, t["g"], t["err"], phase, t_max=cfg.t_max)[0])
 
         _resumable(cfg, out, "host", trials, host)
         metrics["host_cpu_s"] = time.process_time() - c0  # this session's (a resume: the rest)
@@ -273,53 +300,15 @@ def run(cfg: Config, out: RunDir) -> dict:
         hs = SearchConfig(cfg.host_strategy, pitch=cfg.search_pitch, speed=cfg.search_speed)
         c0 = time.process_time()
 
-        def phases(group):
-            rs = [run_trial(t["g"], t["err"], hs, timeout=cfg.timeout, phase=phase) for t in group]
-            return [{"ok": r.ok, "time": r.time, "removed": r.removed} for r in rs]
+        def phases(group, emit):
+            for t in group:
+                r = run_trial(t["g"], t["err"], hs, timeout=cfg.timeout, phase=phase)
+                emit(t, {"ok": r.ok, "time": r.time, "removed": r.removed})
 
         _resumable(cfg, out, "phases", trials, phases)
         metrics["host_phases_cpu_s"] = time.process_time() - c0
     if cfg.mjx:
-        w0, timing, built = time.perf_counter(), {}, {}
-
-        def build(group):
-            cat = group[0]["category"]
-            c1 = time.perf_counter()
-            batch = MjxBatch(policy, [t["g"] for t in group], [t["err"] for t in group], phase,
-                             chunk=cfg.mjx_chunk)  # fmt: skip
-            timing[f"mjx_build_s/{cat}"] = time.perf_counter() - c1
-            c1 = time.perf_counter()
-            batch.compile(cfg.t_max)
-            timing[f"mjx_compile_s/{cat}"] = time.perf_counter() - c1
-            return batch
-
-        if cfg.mjx_parallel_compile and not cfg.cached_only:  # XLA compiles in threads
-            from concurrent.futures import ThreadPoolExecutor
-
-            groups = [g for g in _groups(cfg, trials, "mjx") if g]
-            c1 = time.perf_counter()
-            with ThreadPoolExecutor(len(groups) or 1) as ex:
-                for g, b in zip(groups, ex.map(build, groups), strict=True):
-                    built[g[0]["category"]] = (len(g), b)
-            timing["mjx_compile_wall_s"] = time.perf_counter() - c1
-
-        def mjx(group):
-            cat = group[0]["category"]
-            n, batch = built.get(cat, (None, None))
-            if batch is None or n != len(group):  # resumed: only the missing trials
-                batch = build(group)
-            outs, _, wall = batch.run(cfg.t_max)
-            timing[f"mjx_rollout_s/{cat}"] = wall
-            print(f"mjx {cat}: {len(group)} trials, compile "
-                  f"{timing.get(f'mjx_compile_s/{cat}', 0):.1f} s, rollout {wall:.1f} s",
-                  flush=True)  # fmt: skip
-            return outs
-
-        _resumable(cfg, out, "mjx", trials, mjx)
-        metrics.update(timing)
-        metrics["mjx_wall_s"] = time.perf_counter() - w0
-        metrics["mjx_compile_s"] = sum(v for k, v in timing.items() if "mjx_compile_s/" in k)
-        metrics["mjx_rollout_s"] = sum(v for k, v in timing.items() if "rollout" in k)
+        metrics.update(_run_mjx(cfg, out, policy, phase, trials, MjxBatch))
 
     _import_rest(cfg, trials)
     rows = {k: [] for k in ("category", "variant", "dx_mm", "dy_mm", "dyaw_deg")}
@@ -363,6 +352,7 @@ def run(cfg: Config, out: RunDir) -> dict:
                 metrics[f"{cat}/{p}/{ph}/time_s"] = ts
     out.save_table("table_5_4", table)
     # agreement of the two plants on the same trials (and of the JAX policy with the host phases)
+    agree = {c: [] for c in ("plants", "category", "n", "agree", "fraction", "differ")}
     for a, b in (("host", "mjx"), ("host", "phases"), ("mjx", "phases")):
         if a not in plants or b not in plants:
             continue
@@ -374,9 +364,98 @@ def run(cfg: Config, out: RunDir) -> dict:
                     for t in both]  # fmt: skip
             metrics[f"agreement/{a}_{b}/{cat}"] = float(np.mean(same))
             metrics[f"agreement/{a}_{b}/{cat}/n"] = len(both)
+            differ = [f"{t['category']}{t['index']}:{_final(t[a]['ok'])}/{_final(t[b]['ok'])}"
+                      for t, ok in zip(both, same, strict=True) if not ok]  # fmt: skip
+            for c, v in zip(agree, (f"{a}/{b}", cat, len(both), int(sum(same)),
+                                    float(np.mean(same)), " ".join(differ)), strict=True):  # fmt: skip
+                agree[c].append(v)
+    if agree["n"]:
+        out.save_table("agreement", agree)
     print(json.dumps({k: v for k, v in metrics.items() if "agreement" in k or "_s" in k}, indent=1))
     print(_format(table, plants))
+    print(_format_agreement(agree))
     return metrics
+
+
+def _format_agreement(a) -> str:
+    """The per-trial agreement table: plants, category, agreeing / trials on both, and the
+    trials that differ as ``<category><index>:<final phase a>/<final phase b>``."""
+    lines = [f"{'plants':12s} {'category':8s} {'agree':>9s}  differ (final phase a/b)"]
+    for i in range(len(a["n"])):
+        lines.append(f"{a['plants'][i]:12s} {a['category'][i]:8s} "
+                     f"{a['agree'][i]:4d}/{a['n'][i]:<4d}  {a['differ'][i]}")  # fmt: skip
+    return "\n".join(lines)
+
+
+def _run_mjx(cfg, out, policy, phase, trials, MjxBatch) -> dict:
+    """The MJX plant: one batched rollout per category (``MjxBatch``), the chunk function
+    compiled for every category at once in threads (``mjx_parallel_compile``: the rollouts
+    start as soon as their own compile is done, the later compiles go on beside them); each
+    trial's line is written in the chunk it ends, each chunk's progress goes to
+    ``mjx_progress.jsonl`` (rollout, chunk, trials ended, simulated s, wall s) and stdout.
+    Returns the timing metrics (wall s: build, compile, rollout per category; chunks)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    w0, timing, futures = time.perf_counter(), {}, {}
+    prog = (out.path / "mjx_progress.jsonl").open("a")
+
+    def build(group):
+        cat = _name(group)
+        c1 = time.perf_counter()
+        batch = MjxBatch(policy, [t["g"] for t in group], [t["err"] for t in group], phase,
+                         chunk=cfg.mjx_chunk)  # fmt: skip
+        timing[f"mjx_build_s/{cat}"] = time.perf_counter() - c1
+        c1 = time.perf_counter()
+        batch.compile(cfg.t_max)
+        timing[f"mjx_compile_s/{cat}"] = time.perf_counter() - c1
+        print(f"mjx {cat}: {len(group)} trials, build {timing[f'mjx_build_s/{cat}']:.1f} s, "
+              f"compile {timing[f'mjx_compile_s/{cat}']:.1f} s wall (at "
+              f"{time.perf_counter() - w0:.1f} s)", flush=True)  # fmt: skip
+        return batch
+
+    ex = ThreadPoolExecutor(max(1, len(cfg.categories)))
+
+    def start(todos):
+        if cfg.mjx_parallel_compile:  # XLA compiles in threads (each releases the GIL)
+            for td in todos:
+                futures[_name(td)] = ex.submit(build, td)
+
+    def mjx(group, emit):
+        cat = _name(group)
+        batch = futures[cat].result() if cat in futures else build(group)
+        left = (
+            None if cfg.mjx_deadline_s is None else cfg.mjx_deadline_s - (time.perf_counter() - w0)
+        )
+        if left is not None and left <= 0:
+            print(f"mjx {cat}: past mjx_deadline_s, not rolled out", flush=True)
+            return
+
+        def on_chunk(p):
+            prog.write(json.dumps({"rollout": cat, **p}) + "\n")
+            prog.flush()
+            print(f"mjx {cat} chunk {p['chunk']}: {p['ended']}/{len(group)} ended, t "
+                  f"{p['t_sim']:.2f} s simulated, {p['wall_s']:.2f} s wall ({p['total_s']:.1f} s)",
+                  flush=True)  # fmt: skip
+
+        outs, _, wall, progress = batch.run(
+            cfg.t_max, on_end=lambda i, o: emit(group[i], o), on_chunk=on_chunk, wall_max=left
+        )
+        timing[f"mjx_rollout_s/{cat}"] = wall
+        timing[f"mjx_chunks/{cat}"] = len(progress)
+        timing[f"mjx_unfinished/{cat}"] = sum(o is None for o in outs)
+        print(f"mjx {cat}: {len(group)} trials, rollout {wall:.1f} s wall, {len(progress)} chunks "
+              f"of {cfg.mjx_chunk} periods, {timing[f'mjx_unfinished/{cat}']} not ended",
+              flush=True)  # fmt: skip
+
+    try:
+        _resumable(cfg, out, "mjx", trials, mjx, start)
+    finally:
+        ex.shutdown(wait=False, cancel_futures=True)
+        prog.close()
+    timing["mjx_wall_s"] = time.perf_counter() - w0
+    timing["mjx_compile_s"] = sum(v for k, v in timing.items() if "mjx_compile_s/" in k)
+    timing["mjx_rollout_s"] = sum(v for k, v in timing.items() if "mjx_rollout_s/" in k)
+    return timing
 
 
 def _format(t, plants) -> str:

@@ -7,8 +7,9 @@ One ``InsertionPolicy`` (``insertion_jax``) drives
 - ``MjxBatch``: the trials of one connector category as one MJX rollout, ``vmap`` over trials
   (the model fields that differ: the true port pose, i.e. the panel body's, and the variant's
   sizes and masses) inside
-  a ``lax.scan`` over control periods (one tick, then ``control_steps`` physics steps), chunks
-  of scans under a ``lax.while_loop`` that stops when every trial's trees have ended.
+  a jitted chunk of ``chunk`` control periods (one tick, then ``control_steps`` physics steps;
+  ``lax.scan`` over the periods), called from a Python loop until every trial's trees have
+  ended: a trial that ended is frozen, its outcome reported in the chunk it ended.
 
 Variants of a category differ only in their visual pins (a DB-50 has more than a DE-9) beside
 the sizes; built without them (``make_bench(..., visual=False)``, the inertias kept) they share
@@ -37,7 +38,7 @@ from bttamp.manipulation.skills.insertion_edge import edge_bounds
 from bttamp.manipulation.skills.insertion_jax import PHASE_NAMES, InsertionPolicy, PlantObs
 from bttamp.manipulation.skills.insertion_world import JOINTS, make_bench, mouth_height
 
-__all__ = ["MjxBatch", "batch_models", "c_obs", "run_host", "trial_params"]
+__all__ = ["MjxBatch", "batch_models", "c_obs", "run_host", "structure_key", "trial_params"]
 
 
 def trial_params(policy: InsertionPolicy, g, phase=None):
@@ -113,6 +114,32 @@ def _static_diffs(a, b, path=""):
     return out
 
 
+def structure_key(g) -> str:
+    """Fingerprint (hex) of the MJX model structure of variant ``g``'s visual-free bench (its
+    numpy fields beyond the names and height-field radii: ``batch_models``' test): variants
+    with one key batch into one rollout, whatever their category (D-Sub, IEC and HDMI benches
+    share one: 14 boxes on the same bodies)."""
+    import dataclasses
+    import hashlib
+
+    from mujoco import mjx
+
+    h = hashlib.sha256()
+
+    def walk(a, path):
+        if dataclasses.is_dataclass(a):
+            for f in dataclasses.fields(a):
+                walk(getattr(a, f.name), f"{path}.{f.name}")
+        elif isinstance(a, np.ndarray) and not any(k in path for k in _STATIC_OK):
+            h.update(f"{path}{a.shape}{a.dtype}".encode())
+            h.update(np.ascontiguousarray(a).tobytes())
+        elif isinstance(a, (bytes, str, int, float)) and not any(k in path for k in _STATIC_OK):
+            h.update(f"{path}={a!r}".encode())
+
+    walk(mjx.put_model(make_bench(g, np.zeros(6), visual=False).model), "")
+    return h.hexdigest()[:16]
+
+
 def batch_models(models):
     """One batched ``mjx.Model`` of per-trial models of one structure, and its vmap axes.
 
@@ -162,7 +189,8 @@ class MjxBatch:
       policy: ``InsertionPolicy``.
       g: connector variant, or a list of one variant per trial (of one category).
       port_poses: (B, 6) true port poses (hole frame, m / rad).
-      phase: ``PhaseParams`` overrides (as the host); chunk: control periods per scan.
+      phase: ``PhaseParams`` overrides (as the host); chunk: control periods per call of the
+        jitted chunk function (1: no scan over periods).
     """
 
     def __init__(self, policy: InsertionPolicy, g, port_poses, phase=None, chunk: int = 100):
@@ -176,9 +204,17 @@ class MjxBatch:
         benches = [make_bench(gi, pp, visual=False) for gi, pp in zip(gs, port_poses, strict=True)]
         b0 = benches[0]
         self.model = b0.model
-        self.mxb, self.axes = batch_models([mjx.put_model(b.model) for b in benches])
-        ds = [mjx.put_data(b.model, b.data) for b in benches]
-        self.d0 = jax.tree.map(lambda *a: jnp.stack(a), *ds)
+        # built on the host CPU (thousands of small arrays per trial), then put on the default
+        # device at once: on a GPU, per-trial transfers and eager stacking cost more than the
+        # whole build
+        with jax.default_device(jax.devices("cpu")[0]):
+            mxb, self.axes = batch_models([mjx.put_model(b.model) for b in benches])
+            ds = [mjx.put_data(b.model, b.data) for b in benches]
+            d0 = jax.tree.map(lambda *a: jnp.stack(a), *ds)
+            sts = [policy.init(trial_params(policy, b.g, phase)[1], c_obs(b, _ids(b0)), b.q_ref)
+                   for b in benches]  # fmt: skip
+            st0 = jax.tree.map(lambda *a: jnp.stack(a), *sts)
+        self.mxb, self.d0, self.st0 = jax.device_put((mxb, d0, st0), jax.devices()[0])
         jids = _ids(b0)
         self.jids, self.tip, self.ft_adr, self.act = jids, b0.tip, b0.ft_adr, b0.act
         self.tab, self.plug, self.press = b0.tab, b0.plug, b0.press
@@ -187,11 +223,8 @@ class MjxBatch:
                     and np.array_equal(b.ft_adr, b0.ft_adr) and b.press == b0.press)  # fmt: skip
             if not same:
                 raise ValueError(f"MjxBatch: {b.g.name} indexes its bench unlike {b0.g.name}")
-        sts = [policy.init(trial_params(policy, b.g, phase)[1], c_obs(b, jids), b.q_ref)
-               for b in benches]  # fmt: skip
-        self.st0 = jax.tree.map(lambda *a: jnp.stack(a), *sts)
         self.batch = len(benches)
-        self._run = jax.jit(self._rollout)  # the model and t_max are arguments, not constants:
+        self._run = jax.jit(self._chunk)  # the model and t_max are arguments, not constants:
         self._exe = None  # one executable per structure and batch size (persistent-cache hits)
 
     def _obs(self, d) -> PlantObs:
@@ -226,37 +259,77 @@ class MjxBatch:
         body = lambda c, j: (self._phys(mx, *c, j == 0), None)  # noqa: E731
         return jax.lax.scan(body, (d, st), steps)[0]
 
-    def _rollout(self, mxb, d, st, t_max):
-        period = jax.vmap(self._period, in_axes=(self.axes, 0, 0, None))
+    def _live_period(self, mx, d, st, t_max):
+        """``_period`` for a trial whose trees still run; an ended one (its trees returned, or
+        ``t_max`` reached: ``policy.stop``) is frozen: its physics and policy state stay as
+        they were (the host stops stepping then too)."""
+        st = self.policy.stop(st, t_max)
+        live = st.status == RUNNING
+        d1, st1 = self._period(mx, d, st, t_max)
+        keep = lambda a, b: jnp.where(live, a, b)  # noqa: E731
+        return jax.tree.map(keep, d1, d), jax.tree.map(keep, st1, st)
 
-        def chunk(carry):
-            d, st = carry
-            return jax.lax.scan(lambda c, _: (period(mxb, *c, t_max), None), (d, st), None,
-                                length=self.chunk)[0]  # fmt: skip
+    def _chunk(self, mxb, d, st, t_max):
+        """``chunk`` control periods of the batch (``vmap`` over trials; ``chunk`` 1: no scan),
+        then ``policy.stop``: a trial past ``t_max`` ends (IDLE) at the chunk's end."""
+        period = jax.vmap(self._live_period, in_axes=(self.axes, 0, 0, None))
+        if self.chunk == 1:
+            d, st = period(mxb, d, st, t_max)
+        else:
+            d, st = jax.lax.scan(lambda c, _: (period(mxb, *c, t_max), None), (d, st), None,
+                                 length=self.chunk)[0]  # fmt: skip
+        return d, jax.vmap(self.policy.stop, in_axes=(0, None))(st, t_max)
 
-        def going(carry):
-            st = carry[1]
-            return jnp.any((st.status == RUNNING) & (self.policy.time(st) < t_max - 1e-6))
-
-        return jax.lax.while_loop(going, chunk, (d, st))
+    def _t_max(self, t_max):
+        return jnp.float32(2 * self.policy.timeout + 1.0 if t_max is None else t_max)
 
     def compile(self, t_max: float | None = None) -> None:
-        """Compiles the rollout (the first ``run`` would; this keeps its time apart). The
-        horizon is an argument: one compile serves every ``t_max``."""
+        """Compiles the chunk function (the first ``run`` would; this keeps its time apart).
+        The horizon and the model are arguments: one compile serves every ``t_max``, and
+        batches of one structure and size share it (persistent-cache hits)."""
         if self._exe is None:
-            t = jnp.float32(2 * self.policy.timeout + 1.0 if t_max is None else t_max)
-            self._exe = self._run.lower(self.mxb, self.d0, self.st0, t).compile()
+            self._exe = self._run.lower(self.mxb, self.d0, self.st0, self._t_max(t_max)).compile()
 
-    def run(self, t_max: float | None = None):
-        """Rolls the batch out to ``t_max`` s (default: both skills' timeouts); returns (list of
-        outcome dicts, final states, wall s)."""
+    def run(self, t_max: float | None = None, on_end=None, on_chunk=None,
+            wall_max: float | None = None):  # fmt: skip
+        """Rolls the batch out to ``t_max`` s (default: both skills' timeouts): the jitted chunk
+        function called from a Python loop until every trial ended.
+
+        Args:
+          on_end: ``on_end(i, outcome)`` for trial ``i`` in the chunk where it ended (its state
+            is frozen from then on, so its outcome is final): e.g. write its row.
+          on_chunk: ``on_chunk(progress)`` after every chunk, with its progress dict.
+          wall_max: s of wall time after which the loop stops (trials not ended: None).
+
+        Returns:
+          (list of outcome dicts, None for a trial not ended; final states; wall s; list of
+          per-chunk progress dicts {chunk, wall_s of the chunk, total_s since the start,
+          ended: trials ended so far, t_sim: s simulated by the longest-running trial}).
+        """
         self.compile(t_max)
-        t_max = jnp.float32(2 * self.policy.timeout + 1.0 if t_max is None else t_max)
+        tm = self._t_max(t_max)
+        d, st = self.d0, self.st0
+        outs, ended, progress = [None] * self.batch, np.zeros(self.batch, bool), []
         t0 = time.perf_counter()
-        d, st = self._exe(self.mxb, self.d0, self.st0, t_max)
-        jax.block_until_ready(st.status)
-        wall = time.perf_counter() - t0
-        outs = [
-            self.policy.outcome(jax.tree.map(lambda a, i=i: a[i], st)) for i in range(self.batch)
-        ]
-        return outs, st, wall
+        while not ended.all():
+            w = time.perf_counter()
+            d, st = self._exe(self.mxb, d, st, tm)
+            status = np.asarray(st.status)  # waits for the chunk
+            wall = time.perf_counter() - w
+            new = np.flatnonzero((status != RUNNING) & ~ended)
+            if len(new):
+                mem = np.asarray(st.bb["mem"])
+                for i in new:
+                    outs[i] = self.policy.outcome(st._replace(bb={"mem": mem[i]}))
+                    ended[i] = True
+                    if on_end is not None:
+                        on_end(int(i), outs[i])
+            t_sim = float(np.asarray(st.k).max()) * self.policy.dt
+            p = {"chunk": len(progress), "wall_s": wall, "total_s": time.perf_counter() - t0,
+                 "ended": int(ended.sum()), "t_sim": t_sim}  # fmt: skip
+            progress.append(p)
+            if on_chunk is not None:
+                on_chunk(p)
+            if wall_max is not None and time.perf_counter() - t0 > wall_max:
+                break
+        return outs, st, time.perf_counter() - t0, progress
