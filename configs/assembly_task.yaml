@@ -11,6 +11,6 @@ fault_insertion_error: 0.03    # m, the failed first insertion's estimate error
 rack_shift: [0.012, -0.01, 0.0]
 tick: 0.01                     # s per executor tick
 max_replans: 3
-plugging: arm                  # arm: the fingers carry the plug, contact on the arm (D-Sub, IEC; BNC's twist lock on the bench); bench: all on the bench
+plugging: arm                  # arm: the fingers carry the plug, contact and locks on the arm (every connector); bench: all on the bench
 fault_repeats: 2               # coupling_fault / stuck_plug fail this many attempts (the trees retry twice: the executor replans)
 perception: sim                # sim: poses from the sim state, sampled port error; fiducial: the module's ArUco marker on the wrist camera (MUJOCO_GL=egl)

@@ -8,7 +8,7 @@ unfasten both nuts at site A with the nut driver, take the gripper, carry the mo
 handle to site B, fasten both nuts there, unplug each connector from storage and insert it into
 its module port, put the tools back. The plan time is the engine's wall time
 (``plan_time_s``; it grows with the machine's load) and its CPU time (``plan_cpu_s``).
-Connector contact runs on the insertion bench (the bridge of ``manipulation._assembly``);
+Connector contact runs on the arm (``plugging: arm``) or the insertion bench (``bench``);
 everything else is the arm scene's physics. At the end the
 module's output check (``module_output``) is measured on the simulation.
 
@@ -27,9 +27,10 @@ Injected faults (``faults``), each once per trial:
 * ``stuck_plug``: the second storage plug is seized for ``fault_repeats`` unplug attempts; the
   unplug tree's two attempts fail and the executor replans the same way.
 
-``plugging: arm`` (the default): the gripper unplugs D-Sub/IEC from storage, carries and
-inserts them with the insertion phases on the arm (``manipulation._arm_insertion``); BNC's
-twist lock stays on the insertion bench. ``plugging: bench``: every connector on the bench.
+``plugging: arm`` (the default): the gripper unplugs every connector from storage (BNC's twist
+and RJ45's tab locks included, since session 5), carries and inserts and locks it with the
+insertion phases on the arm (``manipulation._arm_insertion``). ``plugging: bench``: every
+connector on the insertion bench.
 
 Counters per trial: behaviors (action trees started), actions (skill leaves started) and
 replans, as the thesis reports them (34 / 148 / 2 for its run).
@@ -101,7 +102,7 @@ class Config(ExperimentConfig):
     max_replans: int = 3
     engine: str = "lpg"
     planning_timeout: float = 30.0  # s
-    plugging: Literal["bench", "arm"] = "arm"  # contact on the arm (locks 'none'), else bench
+    plugging: Literal["bench", "arm"] = "arm"  # contact on the arm (every lock), else bench
     fault_repeats: int = 2  # failures of coupling_fault / stuck_plug (the trees retry twice)
     perception: Literal["sim", "fiducial"] = "sim"  # module/port poses: sim state + sampled
     # error, or the module's ArUco marker on the wrist camera (needs MUJOCO_GL=egl)

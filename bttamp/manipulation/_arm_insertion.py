@@ -19,26 +19,27 @@ by the 2F-85's fingers (friction), and every contact - plug in the storage port,
 module's port walls - is the arm scene's physics (``arm_connectors`` primitives, clearance
 >= 0.1 mm).
 
-Supported: locks "none" (D-Sub, IEC, HDMI). "twist" (BNC) and "tab" (RJ45) stay on the bench
-(``ARM_LOCKS``); what was measured on the arm (session 4, CPU here):
+Supported: every lock (``ARM_LOCKS``): "none" (D-Sub, IEC, HDMI), "twist" (BNC), "tab" (RJ45).
 
-- tab: the pads squeeze the latch lever, which stands proud of the handle (-0.067 rad, at its
-  stop), so unplugging from storage works as a hand does it, and the seat works; the catch
-  cannot snap while squeezed, so ``_tab_lock`` opens the fingers after the seat (the lever
-  springs out to 0.123 rad), re-grasps ``TAB_REGRASP`` higher, on the handle alone, and runs
-  Lock/PullTest. The 10 N pull test still fails: the catch cams the lever in and the plug
-  creeps out (2.1 mm in 0.5 s at the bench's friction 0.3; 1.6 mm, a pass by the test's
-  duration only, with the catch at 1.0). The bench's rigid 6-axis hand keeps the catch
-  bearing; the friction grasp lets the plug shift 0.5 mm in y, off the lips. Needs a deeper
-  catch in ``sim.arm_connectors`` (or a grasp that holds y), not a phase change.
-- twist: the wrist turns the plug with the fingers (no slip, 0.05 N m) but lagged the bench's
-  1.5 rad/s (wrist rate limit 1.12 rad/s: "turn blocked"; ``turn_speed`` 0.8 on the arm);
-  at 0.8 rad/s the unlock turns the full 90 deg, but from 35 deg on the plug tilts in the
-  pads (0.35/0.44 rad roll/pitch, the friction grasp pivots about the finger axis under 5-10 N
-  lateral force) and the extraction stalls at 19 N ("still locked"). At 0.3 rad/s the same
-  from 17 deg on: the unlock's z force loop (1.8 N press) chases a pull on the sleeve and
-  drives the TCP 20 mm down the handle while the plug tilts; the bench's rigid hand does
-  not let the plug pivot.
+- tab: at the nominal grasp the pads squeeze the latch lever, which stands proud of the handle
+  (-0.067 rad, against its stop), so unplugging from storage works as a hand does it, and the
+  seat works; the catch cannot snap while squeezed, so ``_tab_lock`` opens the fingers after
+  the seat (the lever springs out to 0.123 rad), re-grasps ``TAB_REGRASP`` higher, on the
+  handle alone, and runs Lock/PullTest: the latch, not the squeeze, holds the 10 N pull.
+  Session 4 measured this pull failing (the plug crept out 2.1 mm in 0.5 s): the friction
+  grasp leaves the plug up to its 0.2 mm clearance off the jack's axis, and the catch, which
+  overlapped the lips by 0.21 mm, met them on its steep outer face, which cams the lever in.
+  Session 5: the catch has a flat shoulder (``arm_connectors._tab_lever``) that overlaps the
+  lips by 0.7 mm at rest; measured on the arm (CPU here): seat + pull test pass at estimate
+  errors (0.5, 0.5), (0, 1), (-0.7, -0.7), (0.9, -0.3) and (0, 0) mm.
+- twist: the wrist turns the plug with the fingers (no slip, 0.05 N m) at ``turn_speed`` 0.8
+  rad/s (the wrist's rate limit is 1.12 rad/s; the bench's 1.5 rad/s lagged, "turn blocked").
+  The plug is grasped ``GRASP_RISE_LOCK["twist"]`` (2 mm below the handle centre): at the
+  default 6 mm one pad closed on a line, the plug pivoted about it under the bayonet's 5-10 N
+  lateral forces (0.35-0.44 rad of tilt from 17-35 deg into the unlock) and the extraction
+  stalled at 19 N ("still locked"); with both pads flat the unlock turns 90 deg with 0.004-0.009
+  rad of tilt and the extraction comes out at 3 N (measured, CPU here: unplug from storage,
+  insert, Lock and PullTest at estimate errors (1, 0), (0, 1), (-0.7, -0.7), (0.3, -0.9) mm).
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ __all__ = [
     "tip_wrench",
 ]
 
-ARM_LOCKS = ("none", "twist")
+ARM_LOCKS = ("none", "twist", "tab")
 # m: the 2F-85's pads swing 8.6 mm below the pinch point as they close and reach 18 mm below
 # it; at the handle's centre they closed on the port walls (0.7 mm wider than the handle)
 # instead of the handle. 6 mm higher their lower edge is level with the handle's bottom.

@@ -16,14 +16,15 @@ as ``world.bench``.
 | ``PickObject`` | the 2F-85 on the object's grasp site, close, lift | empty grasp, collision |
 | ``PlaceObject`` | carry so that the object lands on a location (grasp offset measured), open, up | collision |
 | ``ReseatConnector`` | (arm) the held plug slid/tilted in the fingers past ``_arm_insertion.RESEAT_SLIP``/``RESEAT_TILT``: back into its storage port, let go, grasp it again; else nothing | the re-insertion into storage failed |
-| ``UnplugConnector`` / ``InsertConnector`` | ``world.plugging == "arm"`` (locks "none"): grasp, Unlock/Extract, carry, Meet/Search/Embed on the arm (``_arm_insertion``); else the bench (below) | the phases failed; a seized plug (``inject_fault``) |
+| ``UnplugConnector`` / ``InsertConnector`` | ``world.plugging == "arm"`` (every lock): grasp, Unlock/Extract, carry, Meet/Search/Embed/Lock/PullTest on the arm (``_arm_insertion``); else the bench (below) | the phases failed; a seized plug (``inject_fault``) |
 
-**On the arm** (``world.plugging = "arm"``, D-Sub, IEC, HDMI): the 2F-85 grasps the plug by
-its handle in the storage port, the insertion phases pull it out and insert it into the module
-port with the arm's compliance controller, the fingers carry it in between, and the contact is
-the arm scene's physics (``_arm_insertion``). Twist (BNC) and tab (RJ45) locks use the bench.
+**On the arm** (``world.plugging = "arm"``, every connector: D-Sub, IEC, HDMI, BNC's twist
+lock, RJ45's tab): the 2F-85 grasps the plug by its handle in the storage port, the insertion
+phases unlock and pull it out and insert and lock it in the module port with the arm's
+compliance controller, the fingers carry it in between, and the contact and the locks are the
+arm scene's physics (``_arm_insertion``).
 
-**Connector bridge** (``"bench"``, and the BNC/RJ45 locks). The insertion skills (``skills/insertion_*``) run on their bench (a plug
+**Connector bridge** (``"bench"``). The insertion skills (``skills/insertion_*``) run on their bench (a plug
 on a stiff 6-axis servo over one port), not on the arm. Here the arm moves to the storage plug
 or the module port in the world and the contact phase runs on a bench of the same connector
 variant with the port offset by the current port-pose estimate error; the leaf then takes the

@@ -11,8 +11,9 @@ collider is at least ``g.clearance`` (>= 0.1 mm) from every port collider.
 
 Locks are mechanisms, not scripts:
 
-- ``"tab"`` (RJ45): a spring-loaded lever on a hinge joint carries a catch that snaps behind two
-  lips in the port's latch channel; pull-out is blocked by contact until the lever is pressed.
+- ``"tab"`` (RJ45): a spring-loaded lever on a hinge joint carries a catch (a cam ramp with a
+  flat shoulder) that snaps behind two lips in the port's latch channel; pull-out is blocked
+  by contact until the lever is pressed.
 - ``"twist"`` (BNC): two lug capsules on the port post ride in an L-shaped bayonet slot cut in
   the plug's sleeve (a ring of boxes); after a twist of ``TWIST_ANGLE`` the lugs sit behind the
   sleeve's front segments and pull-out is blocked by contact.
@@ -44,6 +45,7 @@ CATEGORIES: tuple[str, ...] = ("dsub", "iec", "bnc", "rj45", "hdmi")
 MIN_CLEARANCE = 1e-4  # m, issue 9: clearance at least 0.1 mm
 TWIST_ANGLE = math.pi / 2  # rad, bayonet twist (thesis §5.5: alpha_twist < pi)
 LATCH_REST = 0.12  # rad, RJ45 latch lever rest angle (outwards; the joint starts at 0)
+SHOULDER_REACH = 0.0005  # m, RJ45 catch shoulder's outer edge beyond the catch centre (lever frame)
 _N_SLEEVE = 12  # boxes in a BNC sleeve ring
 _BOX = mujoco.mjtGeom.mjGEOM_BOX
 _CAPSULE = mujoco.mjtGeom.mjGEOM_CAPSULE
@@ -422,8 +424,21 @@ def _tab_lever(body, g, prefix, y_top, length):
          (0.3, 0.5, 0.8, 1)).mass = 0.002  # fmt: skip
     # catch: wider than the lip gap; top face tilted so pull-out self-locks, bottom cams in
     zc = g.depth - c - 0.00502  # catch top 0.3 mm below the lips at full insertion
-    _box(lever, f"{prefix}_catch", (0, 2 * t + 0.0003, zc), (hc - c, 0.0004, 0.0006),
+    yc = 2 * t + 0.0003
+    _box(lever, f"{prefix}_catch", (0, yc, zc), (hc - c, 0.0004, 0.0006),
          (0.3, 0.5, 0.8, 1), quat=_quat_x(0.5))  # fmt: skip
+    # shoulder on the catch: a flat top level with the catch's (0.72 mm above its centre) out to
+    # ``SHOULDER_REACH`` beyond the catch centre. The rotated catch alone reaches its top only
+    # 0.06 mm outward of its centre, where the steep outer face begins: at rest it overlapped
+    # the lips by 0.21 mm, and a plug 0.2 mm off centre in its clearance (a friction grasp on
+    # the arm) met the lips on that face, which cams the lever in (measured: the plug crept
+    # out at 10 N). The shoulder's top (normal tilted outward by the lever's angle a) gives a
+    # lever moment N (r_y cos a - r_z sin a) > 0 outward, onto the stop, for any plug offset
+    # within the clearance. Its outer edge stays inward of the catch's outermost corner, so the
+    # catch's bottom ramp still cams it past the lips and a pressed lever still clears them.
+    top = 0.00072
+    _box(lever, f"{prefix}_shoulder", (0, yc + 0.5 * (SHOULDER_REACH - 0.0003), zc + top - 0.00026),
+         (hc - c, 0.5 * (SHOULDER_REACH + 0.0003), 0.00026), (0.3, 0.5, 0.8, 1))  # fmt: skip
     lever.add_site(name=f"{prefix}_press", pos=[0, 2 * t, lz], size=[0.001, 0, 0], group=4)
     return lever
 
