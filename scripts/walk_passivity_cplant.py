@@ -18,6 +18,22 @@ its T and max_step without ``--set``), then the ``--set`` overrides. ``--contact
 foot the contact count, the total normal force and the contact yaw moment about the capsule
 centre (``mj_contactForce``); ``--foot-condim`` / ``--foot-torsion`` / ``--cone`` edit the
 *plant* only (diagnostics of the contact model, not used by the experiments).
+``--torque-scale K`` multiplies the plant's motor limits (and so the clip and the saturation
+counts) by K: does saturation break a run? The ``--log`` npz also holds per tick the ALIP
+state about the stance contact (``com_rel``: CoM minus stance foot point, ``ang_st``: angular
+momentum about that point, world frame), both foot points and the footstep target.
+
+Session 5, 2.0 m/s, 6 s (CPU here, 2 cores, load ~7; ~16 s loop CPU per 3 s robot-run):
+fell at 3.22 s with the real limits and at 3.24 s with 3x limits (the trajectories agree to
+3 digits until 2.8 s), so saturation does not break it. The ALIP prediction holds: L_x at
+touch-down predicted from phase 0.3 / 0.6 / 0.85 of the step that starts at 2.0 s was 4.61 /
+4.99 / 4.93 kg m^2/s, measured 4.75. The first fault is the stance foot turning in yaw on
+the floor: 0.14 rad in that step (<= 0.05 rad in every step before), with a floor yaw moment
+on the foot of up to 41 N m (24-29 N m at 1.0-1.5 m/s) against the ~mu N 0.08 m = 18-25 N m
+that two capsule contacts hold; the pelvis yaw follows (0.06 -> 0.22 -> 0.56 rad peak per
+step), then the swing leg roll error and the lateral footstep error (2 -> 7 -> 19 cm).
+The moment follows the swing foot's forward acceleration (+ in the first third of the step,
+- in the last, sign by stance side): the swing leg's angular momentum about z.
 """
 
 from __future__ import annotations
@@ -76,6 +92,12 @@ def main():
     ap.add_argument("--foot-condim", type=int, default=None, help="plant only: foot condim")
     ap.add_argument("--foot-torsion", type=float, default=None, help="plant: torsional mu, m")
     ap.add_argument("--cone", default=None, help="plant only: pyramidal / elliptic")
+    ap.add_argument(
+        "--torque-scale",
+        type=float,
+        default=1.0,
+        help="plant only: motor limits times this (diagnostic: does saturation break it?)",
+    )
     args = ap.parse_args()
 
     model = build_model()
@@ -89,6 +111,7 @@ def main():
     wide = build_model()
     wide.actuator_ctrlrange[:] = np.array([-1e6, 1e6])
     lo, hi = model.actuator_ctrlrange.T.astype(np.float32)
+    lo, hi = lo * args.torque_scale, hi * args.torque_scale  # saturation counts at these
     config = WalkingConfig.for_law(args.law, footstep="alip", **_walking_overrides(args.set))
     dt = args.substeps * model.opt.timestep
     mx = mjx.put_model(wide)
@@ -104,7 +127,11 @@ def main():
         dx = mjx.rne(mx, mjx.passive(mx, mjx.com_vel(mx, dx)))
         raw, cs = ctl.step(cs, dx, WalkCommand(jnp.stack([vx, 0.0]), jnp.zeros(())))
         kin = cassie_kinematics(ctl.indices, dx)
-        return raw, cs, kin.com_vel, kin.foot_axis
+        # Lateral/sagittal ALIP state about the stance contact (world frame, heading 0):
+        # CoM minus stance foot point and the angular momentum about that point.
+        rel = kin.com - kin.foot_pos[cs.stance]
+        ang = kin.ang_mom_com + ctl.indices.mass * jnp.cross(rel, kin.com_vel)
+        return raw, cs, kin.com_vel, kin.foot_axis, (rel, ang, kin.foot_pos, cs.target)
 
     vtick = jax.jit(jax.vmap(tick))
     nb = len(args.speeds)
@@ -139,6 +166,7 @@ def main():
     if args.contacts:
         log.update(ncon=[], fn=[], myaw=[])
     log["pelvis_yaw"] = []
+    log.update(com_rel=[], ang_st=[], foot_pos=[], target=[])
     force6 = np.zeros(6)
     c0, w0 = time.process_time(), time.time()
     for i in range(n):
@@ -146,7 +174,9 @@ def main():
         vx = np.minimum(t / max(args.ramp, 1e-9), 1.0) * speeds
         qpos = np.stack([d.qpos for d in ds]).astype(np.float32)
         qvel = np.stack([d.qvel for d in ds]).astype(np.float32)
-        raw, cs, com_vel, foot_axis = vtick(cs, qpos, qvel, jnp.full(nb, t, jnp.float32), vx)
+        raw, cs, com_vel, foot_axis, extra = vtick(cs, qpos, qvel, jnp.full(nb, t, jnp.float32), vx)
+        for k, v in zip(("com_rel", "ang_st", "foot_pos", "target"), extra, strict=True):
+            log[k].append(np.asarray(v))
         raw = np.asarray(raw)
         ctrl = np.clip(raw, lo, hi)
         sat += alive[:, None] & ((raw < lo) | (raw > hi))
@@ -235,7 +265,12 @@ def main():
         config={k: v for k, v in vars(config).items()},
         law=args.law,
         substeps=args.substeps,
-        plant=dict(foot_condim=args.foot_condim, foot_torsion=args.foot_torsion, cone=args.cone),
+        plant=dict(
+            foot_condim=args.foot_condim,
+            foot_torsion=args.foot_torsion,
+            cone=args.cone,
+            torque_scale=args.torque_scale,
+        ),
         loop_cpu_s=cpu,
         loop_wall_s=wall,
         process_cpu_s=ru.ru_utime + ru.ru_stime,
