@@ -159,10 +159,7 @@ def _jax_run(policy, vtick, ps, worlds, t_end=60.0, record=None):
                 f32([o.depth for o in obs]))  # fmt: skip
         if record is not None and len(snaps) < record:
             snaps.append((*args, st))
-        new = vtick(*args, st)
-        on = jnp.asarray(active)
-        st = jax.tree.map(lambda a, b, on=on: jnp.where(on.reshape((-1,) + (1,) * (a.ndim - 1)),
-                                                        a, b), new, st)  # fmt: skip
+        st = _freeze(jnp.asarray(active), vtick(*args, st), st)
         s, root = np.asarray(st.bt.status), np.asarray(st.status)
         cmds = np.asarray(st.bb["cmd"], float)
         for b in np.flatnonzero(active):
@@ -177,8 +174,15 @@ def _jax_run(policy, vtick, ps, worlds, t_end=60.0, record=None):
     return events, st, snaps
 
 
+@jax.jit
+def _freeze(on, new, old):
+    """``new`` on the lanes where ``on`` (B,), ``old`` elsewhere (one dispatch per step)."""
+    return jax.tree.map(lambda a, b: jnp.where(on.reshape((-1,) + (1,) * (a.ndim - 1)), a, b),
+                        new, old)  # fmt: skip
+
+
 def _lane(st, b):
-    return jax.tree.map(lambda a: a[b], st)
+    return jax.tree.map(lambda a: np.asarray(a)[b], st)
 
 
 @pytest.fixture(scope="module")
@@ -299,16 +303,18 @@ def test_plant_readout_matches_bench(policy):
     st = policy.init(conn, c_obs(b), b.q_ref)
     b.data.qpos[b.qadr] = b.q0 + np.r_[2e-3, -1e-3, -4e-3, 0.05, -0.04, 0.6]  # press into the port
     mujoco.mj_forward(b.model, b.data)
-    x, lam, depth, _ = policy.observe(c_obs(b), st._replace(k=jnp.int32(1), lam=jnp.zeros(6)))
+    # one jit each (eager, every op compiles on its own: slower on a cold cache)
+    read = jax.jit(lambda o, s: (policy.observe(o, s)[:3], ij.tcp_jacobian(o)))
+    (x, lam, depth), J = read(c_obs(b), st._replace(k=jnp.int32(1), lam=jnp.zeros(6)))
     np.testing.assert_allclose(np.asarray(x), b.pose(), atol=2e-6)
     np.testing.assert_allclose(np.asarray(lam), policy.alpha * b.wrench(), rtol=1e-4, atol=1e-4)
     assert abs(float(depth) - b.depth()) < 1e-7
-    np.testing.assert_allclose(np.asarray(ij.tcp_jacobian(c_obs(b))), b.jacobian(), atol=1e-6)
+    np.testing.assert_allclose(np.asarray(J), b.jacobian(), atol=1e-6)
     # the finger on the RJ45 tab: MJX port of press_tab
     b.press_tab(3.0)
     batch = MjxBatch.__new__(MjxBatch)
     batch.tab, batch.plug, batch.press = b.tab, b.plug, b.press
-    xf = batch._xfrc(mjx.put_data(b.model, b.data), jnp.float32(3.0))
+    xf = jax.jit(batch._xfrc)(mjx.put_data(b.model, b.data), jnp.float32(3.0))
     np.testing.assert_allclose(np.asarray(xf), b.data.xfrc_applied, atol=1e-6)
 
 
