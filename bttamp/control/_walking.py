@@ -24,6 +24,10 @@ at 0.5 m/s; session 2, with touch-downs at 0.83 T, it sat at its 0.3 m/s clip fr
 Also not in the thesis: the step period shortens with the commanded speed
 (``step_period_slope``). Optional and off by default: a PD feedforward ``Mbar qdd_r``
 (``pd_feedforward``; at 1 it fell at 1.5 m/s and tripled the peak-to-valley at 1.25 m/s).
+Also not in the thesis: step-timing adaptation (``step_timing``): a step whose ALIP footstep
+leaves the swing leg's lateral range (a push toward the stance foot asks for a crossing step)
+ends sooner, at the latest touch-down whose footstep is in range
+(:func:`bttamp.control._footstep.alip_step_time`), so the other leg takes the wide step.
 """
 
 from __future__ import annotations
@@ -37,7 +41,12 @@ import jax.numpy as jnp
 import mujoco
 from mujoco import mjx
 
-from bttamp.control._footstep import alip_footstep, heuristic_footstep
+from bttamp.control._footstep import (
+    alip_footstep,
+    alip_footstep_curve,
+    alip_step_time,
+    heuristic_footstep,
+)
 from bttamp.control._indices import CassieIndices, cassie_indices
 from bttamp.control._kinematics import CassieKinematics, cassie_kinematics
 from bttamp.control._outputs import (
@@ -102,6 +111,17 @@ class WalkingConfig:
     max_step: float = 0.65  # max sagittal footstep offset from the stance foot, m
     min_width: float = 0.06  # min lateral footstep offset from the stance foot, m
     max_width: float = 0.55  # max lateral footstep offset from the stance foot, m
+    # Step-timing adaptation (not in the thesis; ALIP footsteps only; Khadiv et al. 2020 and
+    # Gibson et al. 2022, see _footstep.alip_step_time): while the ALIP footstep of the current
+    # step, predicted for the planned touch-down, lies outside the swing leg's lateral range
+    # (min_width .. max_width from the stance foot, the footstep clip; a crossing step after a
+    # push toward the stance foot) by more than step_timing_tol, the step is shortened to the
+    # latest touch-down whose footstep is in range (at least step_timing_min_left s from now):
+    # the phase s keeps its value and runs faster (duration and t_step rescaled), so the swing
+    # curve is re-timed from "now", not jumped.
+    step_timing: bool = False
+    step_timing_min_left: float = 0.12  # s, shortest time left to touch-down it may choose
+    step_timing_tol: float = 0.01  # m, lateral range violation that triggers it
     # Stance gains place each joint near 4 Hz with damping ratio ~0.8 on the diagonal of the
     # reduced inertia Mbar at the home pose (Kp = I w^2, Kd = 2 zeta I w); swing gains are
     # 4x Kp, 2x Kd of that (about 8 Hz): at 4 Hz the swing foot landed 4 cm short of its
@@ -115,6 +135,10 @@ class WalkingConfig:
     alip_vz: float = 1.0
     speed_integral_gain: float = 0.5  # 1/s, integral of the heading-frame CoM speed error
     speed_integral_limit: float = 0.5  # m/s, clip of that integral (added to the command)
+    # Gain of the lateral (heading-frame y) part of that integral, 1/s; None: the same gain.
+    # After a lateral push the y error integrates to a lateral velocity bias the footsteps
+    # then follow (the robot drifts back against the push for seconds).
+    speed_integral_lateral_gain: float | None = None
     ik_damping: float = 1e-6  # Tikhonov term of the output-to-joint map
     rigid_outputs: bool = True  # leg outputs on the motor side (springs relaxed)
     # Passivity qdd_r with Jdot_y qdot (output curvature). Off: measured no better (C plant,
@@ -207,7 +231,8 @@ class WalkingState(NamedTuple):
 
     time: jax.Array  # () controller time, s
     stance: jax.Array  # () int32, 0 left / 1 right
-    t_step: jax.Array  # () time since the current step began, s
+    t_step: jax.Array  # () time since the current step began, s (rescaled with the duration
+    # when step_timing shortens the step: t_step / duration is the phase)
     duration: jax.Array  # () planned duration of the current step, s
     step_count: jax.Array  # () int32
     swing_start: jax.Array  # (3,) lift-off point of the swing foot, m
@@ -323,6 +348,44 @@ def make_walking_controller(
             v_int=state.v_int,
         )
 
+    def alip_inputs(state, kin, command):
+        """Heading-frame ALIP state about the stance foot: (com_rel (2,), ang (2,))."""
+        hr = yaw_rotation(command.heading)
+        p_st = kin.foot_pos[state.stance]
+        com_rel = (hr.T @ (kin.com - p_st))[:2]
+        rel = kin.com - p_st
+        ang = kin.ang_mom_com + idx.mass * jnp.cross(rel, kin.com_vel)
+        return com_rel, (hr.T @ ang)[:2]
+
+    def lateral_range(next_sign):
+        lat_lo = jnp.where(next_sign > 0, -cfg.max_width, cfg.min_width)
+        lat_hi = jnp.where(next_sign > 0, -cfg.min_width, cfg.max_width)
+        return lat_lo, lat_hi
+
+    def retime(state, kin, command):
+        """Step-timing adaptation (``WalkingConfig.step_timing``): shortens the current step
+        so that its ALIP footstep stays in the swing leg's lateral range; keeps the phase."""
+        com_rel, ang = alip_inputs(state, kin, command)
+        next_sign = jnp.where(state.stance == 0, 1.0, -1.0)
+        curve = alip_footstep_curve(
+            com_rel, ang, command.velocity + state.v_int, next_sign, period(command),
+            cfg.step_width, idx.mass, cfg.com_height, cfg.alip_mean_speed,
+            cfg.alip_vz * kin.com_vel[2],
+        )  # fmt: skip
+        lat_lo, lat_hi = lateral_range(next_sign)
+        s = state.t_step / state.duration
+        t_left = state.duration - state.t_step
+        lateral = tuple(x[1:] for x in curve)
+        t_new = alip_step_time(
+            lateral, t_left, cfg.step_timing_min_left, lat_lo[None], lat_hi[None],
+            cfg.com_height, cfg.step_timing_tol,
+        )[0]  # fmt: skip
+        shorten = (s < cfg.freeze_phase) & (t_new < t_left)
+        duration = jnp.where(shorten, t_new / jnp.maximum(1.0 - s, 1e-6), state.duration)
+        return state._replace(
+            duration=duration, t_step=jnp.where(shorten, s * duration, state.t_step)
+        )
+
     def footstep(state, kin, command):
         st = state.stance
         psi = command.heading
@@ -334,11 +397,10 @@ def make_walking_controller(
         next_sign = jnp.where(st == 0, 1.0, -1.0)  # next stance is the current swing leg
         v_cmd = command.velocity + state.v_int
         if cfg.footstep == "alip":
-            rel = kin.com - p_st
-            ang = kin.ang_mom_com + idx.mass * jnp.cross(rel, kin.com_vel)
+            com_rel, ang = alip_inputs(state, kin, command)
             step = alip_footstep(
                 com_rel,
-                (hr.T @ ang)[:2],
+                ang,
                 t_left,
                 v_cmd,
                 next_sign,
@@ -360,8 +422,7 @@ def make_walking_controller(
                 cfg.step_width,
                 cfg.heuristic_gain,
             )
-        lat_lo = jnp.where(next_sign > 0, -cfg.max_width, cfg.min_width)
-        lat_hi = jnp.where(next_sign > 0, -cfg.min_width, cfg.max_width)
+        lat_lo, lat_hi = lateral_range(next_sign)
         step = jnp.stack(
             [
                 jnp.clip(step[0], -cfg.max_step, cfg.max_step),
@@ -418,6 +479,8 @@ def make_walking_controller(
     def step(state: WalkingState, data: mjx.Data, command: WalkCommand):
         kin = cassie_kinematics(idx, data)
         state = switch(state, kin, command)
+        if cfg.step_timing and cfg.footstep == "alip":
+            state = retime(state, kin, command)
         st = state.stance
         perm = perms[st]
         s = state.t_step / state.duration
@@ -482,7 +545,10 @@ def make_walking_controller(
         # Integral speed correction (heading frame), so the mean speed meets the command.
         v_err = command.velocity - (yaw_rotation(command.heading).T @ kin.com_vel)[:2]
         lim = cfg.speed_integral_limit
-        v_int = jnp.clip(state.v_int + cfg.speed_integral_gain * dt * v_err, -lim, lim)
+        gain = cfg.speed_integral_gain
+        if cfg.speed_integral_lateral_gain is not None:
+            gain = jnp.array([gain, cfg.speed_integral_lateral_gain])
+        v_int = jnp.clip(state.v_int + gain * dt * v_err, -lim, lim)
         new = state._replace(
             v_int=v_int,
             time=state.time + dt,

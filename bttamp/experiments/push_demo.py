@@ -62,6 +62,19 @@ class Config(ExperimentConfig):
     recovery_window: float = pydantic.Field(1.0, gt=0)  # s, speed averaged over the last window
     recovery_tolerance: float = pydantic.Field(0.1, gt=0)  # m/s, |mean v - v_cmd| to recover
     trigger_step: int = pydantic.Field(0, ge=0)  # the step whose phase triggers the push
+    # Several trigger steps as a sweep axis (e.g. [6, 7]: a right- and a left-stance step, so
+    # the push side is random too); None: [trigger_step].
+    trigger_steps: list[pydantic.NonNegativeInt] | None = None
+    # Physics: "mjx" (the batched MJX env) or "c" (C MuJoCo, walking only: the robots are
+    # stepped one by one on the CPU, the controller jitted and vmapped over them on MJX
+    # quantities recomputed from the C states; the push triggers on the controller's own
+    # phase t_step / duration of step `trigger_step`; ~20x cheaper than MJX on a CPU).
+    plant: Literal["mjx", "c"] = "mjx"
+    # WalkingConfig step-timing fields (not in the shared `walking` section); None: the default.
+    step_timing: bool | None = None  # shorten a step whose footstep leaves the lateral range
+    step_timing_min_left: float | None = pydantic.Field(None, gt=0)  # s
+    step_timing_tol: float | None = pydantic.Field(None, ge=0)  # m
+    speed_integral_lateral_gain: float | None = pydantic.Field(None, ge=0)  # 1/s
     impulse_duration: float = pydantic.Field(0.1, gt=0)  # s (impulse model only)
     duration: float = pydantic.Field(0.5, gt=0)  # simulated seconds
     record_every: int = pydantic.Field(20, ge=1)  # control steps between trace samples
@@ -76,6 +89,11 @@ class Config(ExperimentConfig):
         return v
 
 
+def trigger_steps(cfg: Config) -> list[int]:
+    """The trigger steps of the sweep."""
+    return [cfg.trigger_step] if cfg.trigger_steps is None else list(cfg.trigger_steps)
+
+
 def speeds(cfg: Config) -> list[float]:
     """The commanded speeds of the sweep, m/s."""
     return [cfg.speed] if cfg.speeds is None else list(cfg.speeds)
@@ -86,6 +104,14 @@ def step_period(cfg: Config, speed: float | None = None) -> float:
     wc = cfg.walking.walking_config()
     v = cfg.speed if speed is None else speed
     return float(np.clip(wc.step_period + wc.step_period_slope * abs(v), 0.25, 0.5))
+
+
+def walking_config(cfg: Config):
+    """The trials' ``WalkingConfig``: the ``walking`` section, then the keys of this config
+    that section lacks (step timing, lateral speed-integral gain)."""
+    keys = ("step_timing", "step_timing_min_left", "step_timing_tol", "speed_integral_lateral_gain")
+    extra = {k: getattr(cfg, k) for k in keys if getattr(cfg, k) is not None}
+    return cfg.walking.walking_config(**extra)
 
 
 def make_env(cfg: Config) -> PushWrapper:
@@ -116,7 +142,7 @@ def _policy(cfg: Config, env: PushWrapper):
     from bttamp.control import WalkCommand, make_walking_controller
 
     cassie = env.unwrapped
-    ctl = make_walking_controller(cassie.mj_model, cassie.sys, cfg.walking.walking_config(), env.dt)
+    ctl = make_walking_controller(cassie.mj_model, cassie.sys, walking_config(cfg), env.dt)
     ramp = max(cfg.speed_ramp_s, 1e-9)
 
     def policy(p: _PolicyState, state):
@@ -159,10 +185,10 @@ def _make_chunk_fn(cfg: Config, env: PushWrapper):
             out["qpos"] = sim.data.qpos
         return out
 
-    def one(key, direction, phase, magnitude, speed, period):
+    def one(key, direction, phase, magnitude, speed, period, trigger_step):
         push = Push.make(
             direction=direction, magnitude=magnitude, kind=kind, trigger_phase=phase,
-            trigger_step=cfg.trigger_step, duration=cfg.impulse_duration, step_duration=period,
+            trigger_step=trigger_step, duration=cfg.impulse_duration, step_duration=period,
         )  # fmt: skip
         state = env.reset(key, push)
         state, pstate, trace = rollout(
@@ -194,7 +220,7 @@ def _make_chunk_fn(cfg: Config, env: PushWrapper):
         f = lambda k: jnp.asarray(points[k], jnp.float32)
         out = batched(
             keys, jnp.deg2rad(f("direction_deg")), f("phase"), f("magnitude"), f("speed"),
-            f("step_period_s"),
+            f("step_period_s"), jnp.asarray(points["trigger_step"], jnp.int32),
         )  # fmt: skip
         return jax.device_get(out)
 
@@ -202,7 +228,8 @@ def _make_chunk_fn(cfg: Config, env: PushWrapper):
 
 
 def sweep_points(cfg: Config) -> dict[str, np.ndarray]:
-    """The trials: direction x phase slot x magnitude x repeat, with a trigger phase and seed each.
+    """The trials: speed x direction x trigger step x phase slot x magnitude x repeat, with a
+    trigger phase and seed each.
 
     ``grid``: slot i pushes at ``phases[i]``; ``uniform``: every trial draws its own phase in
     [0, 1) (rounded down to 1e-4, so float32 keeps it below 1) from ``phase_seed``. Every trial
@@ -211,6 +238,7 @@ def sweep_points(cfg: Config) -> dict[str, np.ndarray]:
     slots = len(cfg.phases) if cfg.phase_sampling == "grid" else cfg.n_phases
     points = grid({
         "speed": speeds(cfg), "direction_deg": cfg.directions_deg,
+        "trigger_step": trigger_steps(cfg),
         "phase_slot": list(range(slots)), "magnitude": cfg.magnitudes,
         "repeat": list(range(cfg.seeds)),
     })  # fmt: skip
@@ -376,9 +404,174 @@ def _walking_metrics(cfg: Config, table: dict) -> dict:
     }  # fmt: skip
 
 
+def _make_c_plant_chunk_fn(cfg: Config):
+    """(chunk_fn, control steps, control dt) of the C-MuJoCo plant (``plant: c``).
+
+    Each control tick: the jitted, vmapped walking controller reads MJX kinematics,
+    composite inertia and bias forces recomputed from the C states (as
+    ``scripts/walk_passivity_cplant.py``), the push starts when the controller's step count is
+    the trial's trigger step and its phase ``t_step / duration`` reaches the trigger phase (or
+    the step ended first), then every robot still up takes ``control_dt / timestep`` C MuJoCo
+    steps. A velocity push adds Δv to the floating base's linear velocity (every body gains
+    Δv); an impulse applies ``M Δv / T`` to the pelvis for T. Initial-pose noise is the MJX
+    env's (the same draw per seed); sensor noise is not modelled. Fall and tilt are the env's
+    (``min_pelvis_height``, ``max_tilt``), sticky; a fallen robot is no longer stepped. Trace
+    sample k is taken at control step (k + 1) ``record_every`` (the CoM from the controller's
+    kinematics of that tick, the pelvis after the physics step).
+    """
+    if cfg.controller != "walking":
+        raise ValueError("push_demo: plant 'c' needs controller 'walking' (config key plant)")
+    import mujoco
+    from mujoco import mjx
+
+    from bttamp.control import WalkCommand, cassie_kinematics, make_walking_controller
+    from bttamp.sim import cassie_constants as names
+    from bttamp.sim.cassie_model import build_model
+
+    ecfg = cfg.sim.env_config()
+    model = build_model(ecfg.model)
+    substeps = max(1, int(round(ecfg.control_dt / model.opt.timestep)))
+    dt = substeps * model.opt.timestep
+    mx = mjx.put_model(model)
+    ctl = make_walking_controller(model, mx, walking_config(cfg), dt)
+    home = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, home, model.key(names.HOME_KEY).id)
+    mujoco.mj_forward(model, home)
+    dx0 = mjx.put_data(model, home)
+    ramp = max(cfg.speed_ramp_s, 1e-9)
+    steps = int(round(cfg.duration / dt))
+    steps -= steps % cfg.record_every
+    pelvis = int(ctl.indices.pelvis_body)
+    mass = float(np.sum(model.body_mass))
+
+    def full(qpos, qvel, t):
+        dx = dx0.replace(qpos=qpos, qvel=qvel, time=t)
+        dx = mjx.crb(mx, mjx.com_pos(mx, mjx.kinematics(mx, dx)))
+        return mjx.rne(mx, mjx.passive(mx, mjx.com_vel(mx, dx)))
+
+    def tick(cs, qpos, qvel, t, speed):
+        dx = full(qpos, qvel, t)
+        v = jnp.minimum(t / ramp, 1.0) * speed
+        ctrl, cs = ctl.step(cs, dx, WalkCommand(jnp.stack([v, jnp.zeros(())]), jnp.zeros(())))
+        kin = cassie_kinematics(ctl.indices, dx)
+        return ctrl, cs, kin.com, kin.com_vel
+
+    vtick = jax.jit(jax.vmap(tick))
+    vinit = jax.jit(jax.vmap(lambda q, v: ctl.init(full(q, v, jnp.zeros(())))))
+
+    def noise(seed):  # CassieEnv.reset's draw for this seed
+        k_q = jax.random.split(jax.random.PRNGKey(seed), 4)[0]
+        u = jax.random.uniform(k_q, (model.nq - 7,), minval=-1.0, maxval=1.0)
+        return ecfg.init_qpos_noise * np.asarray(u, np.float64)
+
+    def chunk_fn(points):
+        n = len(points["seed"])
+        ds = [mujoco.MjData(model) for _ in range(n)]
+        for d, seed in zip(ds, points["seed"], strict=True):
+            mujoco.mj_resetDataKeyframe(model, d, model.key(names.HOME_KEY).id)
+            d.qpos[7:] += noise(int(np.uint32(seed)))
+            mujoco.mj_forward(model, d)
+        f32 = lambda x: jnp.asarray(np.asarray(x), jnp.float32)  # noqa: E731
+        qpos = np.stack([d.qpos for d in ds])
+        qvel = np.stack([d.qvel for d in ds])
+        cs = vinit(f32(qpos), f32(qvel))
+        speed = f32(points["speed"])
+        direction = np.deg2rad(np.asarray(points["direction_deg"], np.float64))
+        dv = np.asarray(points["magnitude"], np.float64)[:, None] * np.stack(
+            [np.cos(direction), np.sin(direction), np.zeros(n)], axis=1
+        )
+        trig_step, trig_phase = np.asarray(points["trigger_step"]), np.asarray(points["phase"])
+        impulse = cfg.kind == "impulse"
+        started, measured = np.zeros(n, bool), np.zeros(n, bool)
+        push_time, push_phase = np.full(n, np.nan), np.full(n, np.nan)
+        push_stance, push_step = np.full(n, -1, np.int32), np.full(n, -1, np.int32)
+        v_before, v_after = np.zeros((n, 3)), np.zeros((n, 3))
+        fallen, diverged = np.zeros(n, bool), np.zeros(n, bool)
+        retimed = np.zeros(n, np.int32)
+        rec = {k: [] for k in ("com", "com_vel", "fallen", "pelvis_z", "tilt", "qpos")}
+        for i in range(steps):
+            t = i * dt
+            prev_duration, prev_count = np.asarray(cs.duration), np.asarray(cs.step_count)
+            ctrl, cs, com, vcom = vtick(
+                cs, f32(qpos), f32(qvel), jnp.full(n, t, jnp.float32), speed
+            )
+            ctrl, com, vcom = np.asarray(ctrl), np.asarray(com), np.asarray(vcom)
+            count = np.asarray(cs.step_count)
+            phase = np.asarray(cs.t_step) / np.asarray(cs.duration)
+            retimed += (count == prev_count) & (np.asarray(cs.duration) < prev_duration - 1e-6)
+            start = ~started & (np.asarray(points["magnitude"]) != 0) & (
+                ((count == trig_step) & (phase >= trig_phase)) | (count > trig_step)
+            )  # fmt: skip
+            push_time[start], push_phase[start] = t, phase[start]
+            push_stance[start], push_step[start] = np.asarray(cs.stance)[start], count[start]
+            v_before[start] = vcom[start]
+            started |= start
+            if impulse:
+                done = started & ~measured & (t - push_time >= cfg.impulse_duration + 0.5 * dt)
+                v_after[done] = vcom[done]
+                measured |= done
+            else:
+                v_after[start] = vcom[start] + dv[start]
+            for b, d in enumerate(ds):
+                if fallen[b]:
+                    continue
+                d.ctrl[:] = ctrl[b]
+                if start[b] and not impulse:
+                    d.qvel[0:3] += dv[b]
+                active = (
+                    impulse and started[b] and t - push_time[b] < cfg.impulse_duration - 0.5 * dt
+                )
+                d.xfrc_applied[pelvis, 0:3] = mass * dv[b] / cfg.impulse_duration if active else 0.0
+                mujoco.mj_step(model, d, nstep=substeps)
+                q = d.qpos
+                if not np.isfinite(q).all() or not np.isfinite(d.qvel).all():
+                    diverged[b] = fallen[b] = True
+                    continue
+                up = 1.0 - 2.0 * (q[4] ** 2 + q[5] ** 2)  # pelvis z axis, world z component
+                fallen[b] = q[2] < ecfg.min_pelvis_height or up < np.cos(ecfg.max_tilt)
+            qpos = np.stack([d.qpos for d in ds])
+            qvel = np.stack([d.qvel for d in ds])
+            if (i + 1) % cfg.record_every == 0:
+                up = 1.0 - 2.0 * (qpos[:, 4] ** 2 + qpos[:, 5] ** 2)
+                rec["com"].append(com)
+                rec["com_vel"].append(vcom)
+                rec["fallen"].append(fallen.copy())
+                rec["pelvis_z"].append(qpos[:, 2].copy())
+                rec["tilt"].append(np.arccos(np.clip(up, -1.0, 1.0)))
+                if cfg.record_rerun:
+                    rec["qpos"].append(qpos.copy())
+        trace = {k: np.stack(v, axis=1) for k, v in rec.items() if v}
+        fell = trace["fallen"]
+        sample_dt = cfg.record_every * dt
+        fall_time = np.where(fell.any(axis=1), (np.argmax(fell, axis=1) + 1) * sample_dt, np.nan)
+        return {
+            "fall_time": fall_time,
+            "push_time": push_time,
+            "measured_dv_x": np.where(measured | ~impulse, v_after[:, 0] - v_before[:, 0], np.nan),
+            "measured_dv_y": np.where(measured | ~impulse, v_after[:, 1] - v_before[:, 1], np.nan),
+            "diverged": diverged,
+            "push_ctrl_phase": push_phase,
+            "push_stance": push_stance,
+            "push_ctrl_step": push_step,
+            "timing_adaptations": retimed,
+            "com_trace": trace["com"],
+            "com_vel_trace": trace["com_vel"],
+            "pelvis_z_trace": trace["pelvis_z"],
+            "tilt_trace": trace["tilt"],
+            **({"qpos_trace": trace["qpos"]} if cfg.record_rerun else {}),
+        }
+
+    return chunk_fn, steps, dt
+
+
 def run(cfg: Config, out: RunDir) -> dict:
-    env = make_env(cfg)
-    chunk_fn, steps = _make_chunk_fn(cfg, env)
+    if cfg.plant == "c":
+        env = None
+        chunk_fn, steps, control_dt = _make_c_plant_chunk_fn(cfg)
+    else:
+        env = make_env(cfg)
+        chunk_fn, steps = _make_chunk_fn(cfg, env)
+        control_dt = env.dt
     points = sweep_points(cfg)
     tag = out.config.model_dump_json()
     table = run_sweep(chunk_fn, points, cfg.chunk_size, out.sweep_dir, tag=tag)
@@ -391,7 +584,7 @@ def run(cfg: Config, out: RunDir) -> dict:
     fell = ~np.isnan(table["fall_time"])
     walking = cfg.controller == "walking"
     if walking:
-        sample_dt = cfg.record_every * env.dt
+        sample_dt = cfg.record_every * control_dt
         table.update(speed_recovery(cfg, traces["com_vel_trace"], sample_dt, table["speed"]))
         table["recovered"] = ~fell & (table["speed_error_last"] < cfg.recovery_tolerance)
         table["follow_s"] = cfg.duration - table["push_time"]
@@ -413,9 +606,13 @@ def run(cfg: Config, out: RunDir) -> dict:
     _plots(cfg, out, table, pos, vel)
     if cfg.record_rerun:
         from bttamp.recording import record_rollout
+        from bttamp.sim.cassie_model import build_model
 
-        record_rollout(out.rerun_path("rollout_0"), env.unwrapped.mj_model,
-                       traces["qpos_trace"][0], cfg.record_every * env.dt, name="cassie")  # fmt: skip
+        mj_model = (
+            build_model(cfg.sim.env_config().model) if env is None else env.unwrapped.mj_model
+        )
+        record_rollout(out.rerun_path("rollout_0"), mj_model,
+                       traces["qpos_trace"][0], cfg.record_every * control_dt, name="cassie")  # fmt: skip
     dv_error = np.hypot(table["measured_dv_x"], table["measured_dv_y"]) - table["magnitude"]
     metrics = {
         "robots": int(len(fell)),

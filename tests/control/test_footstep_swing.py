@@ -118,3 +118,75 @@ def test_alip_footstep_vz_lands_the_next_step_on_the_desired_momentum(v_z):
     want = alip_desired_momentum(v_des, nxt, T, W, M, H)
     np.testing.assert_allclose(l_end, want, rtol=1e-4, atol=1e-3)
     assert np.abs(step - np.asarray(plain)).max() > 1e-3  # v_z moves the footstep
+
+
+def _random_alip_states(n, seed=0):
+    rng = np.random.default_rng(seed)
+    rel = rng.uniform([-0.1, -0.15], [0.15, 0.15], (n, 2))
+    vel = rng.uniform([-0.2, -0.6], [1.0, 0.6], (n, 2))  # CoM velocity, lateral pushes included
+    ang = M * H * np.stack([-vel[:, 1], vel[:, 0]], axis=1)  # (L^x, L^y) of a point mass
+    return jnp.asarray(rel, jnp.float32), jnp.asarray(ang, jnp.float32)
+
+
+@pytest.mark.parametrize("v_z", [None, 0.12])
+def test_alip_footstep_curve_is_the_footstep_law_in_exp_w_t(v_z):
+    """p(z) = a z + b / z + c with z = exp(w t_left) is alip_footstep at every t_left."""
+    from bttamp.control._footstep import alip_footstep_curve
+
+    rel, ang = _random_alip_states(8)
+    v_des, nxt = jnp.array([0.5, 0.05]), -1.0
+    w = np.sqrt(9.81 / H)
+    ts = jnp.array([0.0, 0.07, 0.2, 0.4])
+
+    def one(r, a_):
+        a, b, c = alip_footstep_curve(r, a_, v_des, nxt, T, W, M, H, True, v_z)
+        z = jnp.exp(w * ts)[:, None]
+        law = jax.vmap(lambda t: alip_footstep(r, a_, t, v_des, nxt, T, W, M, H, True, v_z))
+        return a * z + b / z + c, law(ts)
+
+    got, want = jax.jit(jax.vmap(one))(rel, ang)
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=2e-6)
+
+
+def test_step_time_is_the_latest_touchdown_with_a_reachable_footstep():
+    """alip_step_time against its definition on a dense grid of touch-down times: unchanged
+    when the footstep at t_left is in range, else the largest t in [t_min, t_left] whose
+    footstep (alip_footstep itself) is in range, where it lies on the bound; none in range:
+    the least violation."""
+    from bttamp.control._footstep import alip_footstep_curve, alip_step_time
+
+    n, t_left, t_min = 200, 0.3, 0.1
+    lo, hi = jnp.array([0.06]), jnp.array([0.45])  # lateral range of a left swing leg
+    rel, ang = _random_alip_states(n, seed=1)
+    v_des, nxt, v_z = jnp.array([0.5, 0.0]), -1.0, 0.05
+    grid_t = jnp.linspace(t_min, t_left, 1001)
+
+    def one(r, a_):
+        curve = alip_footstep_curve(r, a_, v_des, nxt, T, W, M, H, True, v_z)
+        t_new = alip_step_time(tuple(x[1:] for x in curve), t_left, t_min, lo, hi, H)[0]
+        p = jax.vmap(lambda t: alip_footstep(r, a_, t, v_des, nxt, T, W, M, H, True, v_z)[1])
+        return t_new, p(grid_t), p(t_new[None])[0]
+
+    t_new, p_grid, p_new = (np.asarray(x) for x in jax.jit(jax.vmap(one))(rel, ang))
+    ok = (p_grid >= lo[0] - 1e-6) & (p_grid <= hi[0] + 1e-6)
+    viol = np.maximum(p_grid - hi[0], 0) + np.maximum(lo[0] - p_grid, 0)
+    dt_grid = float(grid_t[1] - grid_t[0])
+    kept = ok[:, -1]
+    assert kept.any() and (~kept & ok.any(axis=1)).any() and (~ok.any(axis=1)).any()
+    np.testing.assert_allclose(t_new[kept], t_left, rtol=1e-6)
+    shorter = ~kept & ok.any(axis=1)
+    latest = np.where(ok, np.asarray(grid_t)[None], -1).max(axis=1)
+    np.testing.assert_allclose(t_new[shorter], latest[shorter], atol=dt_grid + 1e-5)
+    on_bound = np.minimum(np.abs(p_new - lo[0]), np.abs(p_new - hi[0]))
+    assert on_bound[shorter].max() < 1e-4
+    never = ~ok.any(axis=1)
+    least = np.asarray(grid_t)[np.argmin(viol, axis=1)]
+    np.testing.assert_allclose(t_new[never], least[never], atol=dt_grid + 1e-5)
+    assert np.all((t_new >= t_min - 1e-6) & (t_new <= t_left + 1e-6))
+    # Below the tolerance the timing is kept; with t_left <= t_min too.
+    curve = alip_footstep_curve(rel[0], ang[0], v_des, nxt, T, W, M, H, True, v_z)
+    lat = tuple(x[1:] for x in curve)
+    assert float(alip_step_time(lat, 0.08, t_min, lo, hi, H)[0]) == pytest.approx(0.08)
+    assert float(alip_step_time(lat, t_left, t_min, lo, hi, H, tol=10.0)[0]) == pytest.approx(
+        t_left
+    )

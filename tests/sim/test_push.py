@@ -153,6 +153,11 @@ def test_sweep_points_draw_reproducible_uniform_phases_per_trial():
     np.testing.assert_array_equal(p["phase"], sweep_points(cfg)["phase"])
     other = sweep_points(cfg.model_copy(update={"phase_seed": 1}))["phase"]
     assert not np.array_equal(other, p["phase"])
+    sides = sweep_points(cfg.model_copy(update={"trigger_steps": [6, 7]}))
+    assert len(sides["phase"]) == len(set(sides["seed"])) == 128
+    for d in (90, 270):  # each direction pushes n_phases x seeds times in each trigger step
+        m = sides["direction_deg"] == d
+        np.testing.assert_array_equal(np.bincount(sides["trigger_step"][m])[6:], [32, 32])
     g = sweep_points(Config(phases=[0.1, 0.6], seeds=3))
     np.testing.assert_array_equal(g["phase"], np.asarray([0.1, 0.6])[g["phase_slot"]])
 

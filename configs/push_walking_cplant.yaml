@@ -1,0 +1,31 @@
+# Issue 7's "0.3 m/s lateral push at a random phase in 90 % of trials" on the C-MuJoCo plant
+# (plant: c; the walking controller jitted and vmapped, C MuJoCo physics, ~20x cheaper than MJX
+# here): PD + ALIP at 0.5 m/s, pushed 0.3 m/s left or right at a uniformly random phase of step
+# 6 (right stance) or 7 (left stance), so the push side is random too: 2 directions x 2 steps x
+# 16 phases = 64 trials, followed >= 3.4 s after the push. step_timing: the WalkingConfig
+# step-timing adaptation (bttamp.control._footstep.alip_step_time).
+experiment: push_demo
+run: walking_cplant
+plant: c
+controller: walking
+walking:
+  law: pd
+  footstep: alip
+step_timing: true
+speed: 0.5
+speed_ramp_s: 1.0
+directions_deg: [90, 270]
+trigger_steps: [6, 7]
+phase_sampling: uniform
+n_phases: 16
+phase_seed: 0
+magnitudes: [0.3]
+seeds: 1
+kind: velocity
+duration: 6.0
+record_every: 40
+chunk_size: 32
+recovery_window: 1.0
+recovery_tolerance: 0.1
+sim:
+  init_qpos_noise: 0.01  # rad: seeds differ in the initial pose
