@@ -152,7 +152,7 @@ def _jax_run(policy, vtick, ps, worlds, t_end=60.0, record=None):
     leaf = [n.index for n in policy.tree.nodes if n.type in ij.PHASE_NAMES]
     names = {n.index: n.type for n in policy.tree.nodes}
     events, snaps, active = [[] for _ in worlds], [], np.ones(_B, bool)
-    f32 = lambda a: jnp.asarray(np.asarray(a), jnp.float32)  # noqa: E731
+    f32 = lambda a: jnp.asarray(np.asarray(a, np.float32))  # noqa: E731 (numpy cast: no op)
     while active.any() and max(w.time for w in worlds) < 2 * t_end:
         obs = [w.obs() for w in worlds]
         args = (f32([o.t for o in obs]), f32([o.x for o in obs]), f32([o.lam for o in obs]),
@@ -385,7 +385,7 @@ def test_edge_search_replays_host_commands():
                       depth_meet=d_meet, attempts=1.0, port_xy=np.full(2, np.nan))  # fmt: skip
     E = jnp.zeros(je.ES.size)
     for k, (o, cmd_h, st_h) in enumerate(rec):
-        f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
+        f32 = lambda a: np.asarray(a, np.float32)  # noqa: E731 (numpy cast: no eager op)
         E, mem, cmd, st = tick(f32(o.t), f32(o.x), f32(o.lam), f32(o.depth), mem, E, k == 0)
         stage = je.STAGES[int(je.ES.get(E, "stage"))]
         assert int(st) == st_h, (k, o.t, stage, int(st), st_h)

@@ -76,10 +76,12 @@ def run_host(policy: InsertionPolicy, g, port_pose, phase=None, t_max: float | N
     f = policy.jit_policy
     leaves = [n for n in policy.tree.nodes if n.type in PHASE_NAMES]
     t0 = time.perf_counter()
+    k = int(st.k)  # the policy's step count, kept here too (each call adds 1): no device read
     while True:
-        st = policy.jit_stop(st, float(t_max)) if int(st.k) % policy.control_steps == 0 else st
+        st = policy.jit_stop(st, float(t_max)) if k % policy.control_steps == 0 else st
         ctrl, press, st = f(c_obs(bench, jids), st)
-        if int(st.k) % policy.control_steps == 1:
+        k += 1
+        if k % policy.control_steps == 1:
             if events is not None:
                 s = np.asarray(st.bt.status)
                 events += [(bench.time, n.type, s[n.index] == SUCCESS) for n in leaves
