@@ -38,6 +38,7 @@ from bttamp.control._passivity import (
     qpos_rate_fn,
     reduced_model_rate,
 )
+from bttamp.control._primitive import *  # noqa: F403 - primitive tracking, see its __all__
 from bttamp.control._reduced import ReducedModel, constraint_map, dof_partition, reduced_model
 from bttamp.control._swing import SwingReference, bezier, swing_reference
 from bttamp.control._walking import (

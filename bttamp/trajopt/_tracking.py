@@ -102,7 +102,7 @@ import mujoco
 import numpy as np
 
 __all__ = ["TrackConfig", "to_full_state", "tracking_inputs", "track_primitives"]
-__all__ += ["track_verdict", "euler_zyx_quat"]
+__all__ += ["track_verdict", "euler_zyx_quat", "track_direct", "primitive_references"]
 
 # rigid-model foot capsule ends (bttamp.trajopt._cassie_model.FOOT_TOE / FOOT_HEEL); copied
 # so that this module does not import the casadi side of the package (tests check equality)
@@ -250,8 +250,9 @@ def _foot_centre(m: mujoco.MjModel, d: mujoco.MjData, leg: str) -> np.ndarray:
     return d.xpos[b] + d.xmat[b].reshape(3, 3) @ local
 
 
-def tracking_inputs(lib, keep: np.ndarray, full: mujoco.MjModel, to_joints) -> dict:
-    """Per kept primitive, what ``track_primitives`` needs (host side, C MuJoCo).
+def tracking_inputs(lib, keep: np.ndarray, full: mujoco.MjModel, to_joints,
+                    reference: bool = True) -> dict:  # fmt: skip
+    """Per kept primitive, what ``track_primitives`` / ``track_direct`` need (host, C MuJoCo).
 
     Args:
       lib: a ``GaitLibrary`` (q, v at the stage points, durations, params, stance).
@@ -264,7 +265,11 @@ def tracking_inputs(lib, keep: np.ndarray, full: mujoco.MjModel, to_joints) -> d
     m CoM rel. new stance foot centre, "end_vel": (k, 2) m/s, "start_foot": (k, 3) m swing foot
     capsule centre at the start, "td_com" / "td_com_vel": (k, 3) the primitive's CoM at the
     touch-down (pre-impact), "end_com" / "end_com_vel" / "end_swing_foot": (k, 3) at its end
-    apex (world, m, m/s)}`` (numpy arrays, savable with ``np.savez``).
+    apex (world, m, m/s)}`` (numpy arrays, savable with ``np.savez``); with ``reference``
+    also every stage point on the full model, the knots of ``track_direct``'s desired
+    outputs: ``"ref_t": (k, 2, P) s from each domain's start, "ref_qpos": (k, 2, P, nq),
+    "ref_qvel": (k, 2, P, nv), "ref_u": (k, 2, P, nu) N m`` joint torques (the TO model's
+    actuators are the full model's, in order).
     """
     rows = np.flatnonzero(np.asarray(keep, bool))
     d = mujoco.MjData(full)
@@ -294,6 +299,8 @@ def tracking_inputs(lib, keep: np.ndarray, full: mujoco.MjModel, to_joints) -> d
         out["end_com_vel"].append(comv)
         out["end_swing_foot"].append(_foot_centre(full, d, LEGS[int(lib.stance[i])]))
     res = {k: np.array(v, float).reshape(len(rows), -1) for k, v in out.items()}
+    if reference:
+        res.update(_stage_points(lib, rows, full, to_joints))
     res.update(
         row=rows, stance=np.asarray(lib.stance)[rows].astype(np.int32),
         durations=np.asarray(lib.durations)[rows].astype(float),
@@ -301,6 +308,31 @@ def tracking_inputs(lib, keep: np.ndarray, full: mujoco.MjModel, to_joints) -> d
         end_vel=np.asarray(lib.params)[rows, 6:8].astype(float),
     )  # fmt: skip
     return res
+
+
+def _stage_points(lib, rows: np.ndarray, full: mujoco.MjModel, to_joints) -> dict:
+    """``ref_`` keys of ``tracking_inputs``: every stage point of the rows on the full model."""
+    from bttamp.trajopt._ows import TABLES  # host side only (the GPU node has no casadi)
+
+    tau = np.asarray(TABLES[str(lib.table)].tau)
+    n, P = int(lib.n_intervals), lib.q.shape[-1]
+    if P != n * (len(tau) - 1) + 1:
+        raise ValueError(f"tracking_inputs: {P} stage points per domain do not fit "
+                         f"{n} intervals of table {lib.table!r}")  # fmt: skip
+    frac = np.concatenate([(k + tau[:-1]) / n for k in range(n)] + [[1.0]])  # (P,)
+    qp = np.zeros((len(rows), 2, P, full.nq))
+    qv = np.zeros((len(rows), 2, P, full.nv))
+    for a, i in enumerate(rows):
+        for j in range(2):
+            for c in range(P):
+                qp[a, j, c], qv[a, j, c] = to_full_state(full, to_joints, lib.q[i, j, :, c],
+                                                         lib.v[i, j, :, c])  # fmt: skip
+    dur = np.asarray(lib.durations, float)[rows]
+    u = np.moveaxis(np.asarray(lib.u, float)[rows], 2, 3)  # (k, 2, P, nu)
+    if u.shape[-1] != full.nu:
+        raise ValueError(f"tracking_inputs: the library has {u.shape[-1]} torques per stage "
+                         f"point, the full model {full.nu} actuators")  # fmt: skip
+    return {"ref_t": dur[:, :, None] * frac, "ref_qpos": qp, "ref_qvel": qv, "ref_u": u}
 
 
 # ------------------------------------------------------------------ verdict (pure numpy)
@@ -524,3 +556,279 @@ def track_primitives(
         out.update({f"x_{key}": np.asarray(v)[:n] for key, v in rec_x.items()})
         parts.append(out)
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+
+
+# ------------------------------------------------------------------ direct (primitive) stage
+def primitive_references(inputs: dict, env):
+    """The batch of ``bttamp.control.PrimitiveReference`` (leading axis k) of ``inputs``'
+    ``ref_`` stage points: outputs and rates of eq. 3.8 on each domain's stance leg (one
+    jitted, vmapped evaluation; kinematics only, no physics)."""
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
+
+    from bttamp.control import PrimitiveReference, cassie_indices, primitive_outputs
+
+    if "ref_qpos" not in inputs:
+        raise ValueError("primitive_references: the inputs have no ref_ keys; regenerate them "
+                         "with tracking_inputs(..., reference=True)")  # fmt: skip
+    idx = cassie_indices(env.mj_model)
+    data0 = mjx.make_data(env.sys)
+    one = lambda q, v, st: primitive_outputs(idx, env.sys, data0, q, v, st)  # noqa: E731
+    knots = jax.vmap(jax.vmap(jax.vmap(one, (0, 0, None)), (0, 0, 0)))  # (k, 2, P)
+
+    stance = jnp.asarray(inputs["stance"], jnp.int32)
+    dom_st = jnp.stack([stance, 1 - stance], axis=1)  # (k, 2) stance leg per domain
+    f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
+    y, dy, x, vx = jax.jit(knots)(f32(inputs["ref_qpos"]), f32(inputs["ref_qvel"]), dom_st)
+    return PrimitiveReference(t=f32(inputs["ref_t"]), y=y, dy=dy, u=f32(inputs["ref_u"]),
+                              stance=stance, x=x, vx=vx)  # fmt: skip
+
+
+def _direct_tick(ctl, idx, mx, recompute: bool):
+    """One control tick of the primitive controller and what the records need."""
+    from mujoco import mjx
+
+    from bttamp.control import cassie_kinematics
+
+    def tick(cs, data, ref):
+        if recompute:  # C plant: the MJX quantities the controller reads, from (qpos, qvel)
+            data = mjx.crb(mx, mjx.com_vel(mx, mjx.com_pos(mx, mjx.kinematics(mx, data))))
+        kin = cassie_kinematics(idx, data)
+        ctrl, cs = ctl.step(cs, data, ref)
+        return ctrl, cs, kin.com, kin.com_vel, kin.foot_pos
+
+    return tick
+
+
+def track_direct(
+    inputs: dict, env=None, config=None, plant: str = "c", batch: int = 0, extra_time=0.1,
+    progress=None, log: bool = False,
+) -> dict:  # fmt: skip
+    """Tracks every primitive of ``inputs`` with the primitive-tracking controller
+    (``bttamp.control.make_primitive_controller``: PD on the Table 3.1 outputs with the
+    primitive's own desired outputs over both domains, domain switch at the actual
+    touch-down); returns the ``end`` dict of ``track_verdict`` (leading axis k).
+
+    Start: the primitive's first stage point on the full model (``qpos``, ``qvel``), as
+    ``track_primitives``. Records as ``track_primitives``': unprefixed at the end apex, the
+    first tick T1 after the touch-down (the verdict's); ``t_`` keys at the fixed time
+    T0 + T1; plus ``td_time``, ``td_com``, ``td_com_vel`` (NaN without a touch-down),
+    ``sat_ticks`` (total saturated motor-ticks up to the apex record). The controller holds
+    the primitive's end outputs after the apex (no hand-over to the walking controller:
+    the verdict is at the end apex). A rollout runs to max(T0 max_phase + T1, T0 + T1) +
+    ``extra_time`` s.
+
+    Args:
+      inputs: ``tracking_inputs`` with ``ref_`` keys.
+      env: ``bttamp.sim.CassieEnv`` (its model, control period and fall limits).
+      config: ``bttamp.control.PrimitiveConfig`` (default: its defaults).
+      plant: ``"c"``: C MuJoCo physics, the jitted controller vmapped over the batch each
+        tick on MJX kinematics recomputed from the C states (~20x cheaper than MJX on a CPU);
+        ``"mjx"``: ``env.step`` in one jitted ``lax.scan`` (the GPU path).
+      batch: primitives per vmapped call (0: all at once).
+      progress: optional callable(done_ticks, total_ticks) (C plant).
+      log: C plant: also per-tick arrays (k, ticks, ...) under ``log_`` keys: ``com``,
+        ``com_vel``, ``domain``, ``t_dom``, ``y``, ``y_des`` (outputs and desired, eq. 3.8),
+        ``grf`` (k, ticks, 2, 3) world contact force on each foot, N.
+    """
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
+
+    from bttamp.control import PrimitiveConfig, make_primitive_controller
+    from bttamp.sim.cassie import CassieEnv
+
+    env = CassieEnv() if env is None else env
+    cfg = PrimitiveConfig() if config is None else config
+    if plant not in ("c", "mjx"):
+        raise ValueError(f"track_direct: plant must be 'c' or 'mjx', got {plant!r}")
+    refs = primitive_references(inputs, env)
+    ctl = make_primitive_controller(env.mj_model, env.sys, cfg, env.dt)
+    T = np.asarray(inputs["durations"], float)
+    dt = env.dt
+    horizon = np.maximum(T[:, 0] * cfg.max_phase, T[:, 0]) + T[:, 1] + extra_time
+    k = len(T)
+    size = k if batch <= 0 else batch
+    run = _direct_c if plant == "c" else _direct_mjx
+    parts = []
+    for s in range(0, k, size):
+        rows = np.arange(s, min(s + size, k))
+        pad = np.concatenate([rows, np.repeat(rows[-1:], size - len(rows))])
+        ref = jax.tree.map(lambda a, p=pad: a[p], refs)
+        sub = {key: np.asarray(inputs[key])[pad] for key in ("qpos", "qvel")}
+        n_ticks = int(np.ceil(horizon[pad].max() / dt)) + 1
+        out = run(env, ctl, ref, sub, T[pad], n_ticks, progress, log)
+        parts.append({key: np.asarray(v)[: len(rows)] for key, v in out.items()})
+    del jnp, mjx
+    return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+
+
+_REC = ("fallen", "ok", "step_count", "stance", "td_pos", "com", "com_vel", "stance_foot",
+        "time", "td_time", "td_com", "td_com_vel", "sat_ticks")  # fmt: skip
+
+
+def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
+    """C MuJoCo plant (``track_direct``'s ``plant="c"``)."""
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
+
+    m, cfg = env.mj_model, env.config
+    b = len(T)
+    tick = _direct_tick(ctl, ctl.indices, env.sys, recompute=True)
+    data0 = mjx.make_data(env.sys)
+
+    def vtick(cs, qpos, qvel, ref):
+        return tick(cs, data0.replace(qpos=qpos, qvel=qvel), ref)
+
+    vtick = jax.jit(jax.vmap(vtick))
+    cs = jax.jit(jax.vmap(ctl.init))(ref)
+    ds = []
+    for i in range(b):
+        d = mujoco.MjData(m)
+        d.qpos[:], d.qvel[:] = sub["qpos"][i], sub["qvel"][i]
+        mujoco.mj_forward(m, d)
+        ds.append(d)
+    pelvis = int(ctl.indices.pelvis_body)
+    nan3 = np.full((b, 3), np.nan)
+    rec = {key: np.zeros(b) for key in ("fallen", "ok", "step_count", "stance", "time",
+                                          "td_time", "sat_ticks")}  # fmt: skip
+    rec.update(td_pos=nan3.copy(), com=nan3.copy(), com_vel=nan3.copy(),
+               stance_foot=nan3.copy(), td_com=nan3.copy(), td_com_vel=nan3.copy())  # fmt: skip
+    rec["td_time"][:] = np.nan
+    rec_t = {key: v.copy() for key, v in rec.items()}
+    taken, taken_t = np.zeros(b, bool), np.zeros(b, bool)
+    fallen, ok = np.zeros(b, bool), np.ones(b, bool)
+    td = {"time": np.full(b, np.nan), "com": nan3.copy(), "com_vel": nan3.copy()}
+    end_tick = np.round(T.sum(axis=1) / env.dt).astype(int)
+    lo, hi = m.actuator_ctrlrange.T
+    trace = {key: [] for key in ("com", "com_vel", "domain", "t_dom", "y", "y_des", "grf")}
+    feet = [np.flatnonzero(m.geom_bodyid == bf) for bf in ctl.indices.foot_body]
+    for t in range(n_ticks):
+        qpos = jnp.asarray(np.stack([d.qpos for d in ds]), jnp.float32)
+        qvel = jnp.asarray(np.stack([d.qvel for d in ds]), jnp.float32)
+        ctrl, cs, com, com_vel, feet = vtick(cs, qpos, qvel, ref)
+        ctrl, com, com_vel, feet = (np.asarray(a, float) for a in (ctrl, com, com_vel, feet))
+        st = np.asarray(cs.stance)
+        count = np.asarray(cs.step_count)
+        first = (count == 1) & np.isnan(td["time"])
+        td["time"][first] = t * env.dt
+        td["com"][first], td["com_vel"][first] = com[first], com_vel[first]
+        now = dict(fallen=fallen.copy(), ok=ok.copy(), step_count=count, stance=st,
+                   td_pos=np.asarray(cs.td_pos, float), com=com, com_vel=com_vel,
+                   stance_foot=feet[np.arange(b), st], time=np.full(b, t * env.dt),
+                   td_time=td["time"].copy(), td_com=td["com"].copy(),
+                   td_com_vel=td["com_vel"].copy(),
+                   sat_ticks=np.asarray(cs.sat_count).sum(axis=1))  # fmt: skip
+        apex = (count == 1) & (np.asarray(cs.t_dom) >= T[:, 1] - 0.5 * env.dt) & ~taken
+        apex |= (fallen | ~ok) & ~taken  # a fall ends the rollout: its record is the fall
+        at_t = (t == end_tick) & ~taken_t
+        for key, v in now.items():
+            rec[key][apex], rec_t[key][at_t] = v[apex], v[at_t]
+        taken |= apex
+        if log:
+            for key, v in (
+                ("com", com),
+                ("com_vel", com_vel),
+                ("domain", cs.domain),
+                ("t_dom", cs.t_dom),
+                ("y", cs.outputs),
+                ("y_des", cs.outputs_des),
+            ):
+                trace[key].append(np.asarray(v))  # fmt: skip
+            trace["grf"].append(np.stack([_foot_forces(m, d, feet) for d in ds]))
+        taken_t |= at_t | ((fallen | ~ok) & ~taken_t)
+        if taken.all() and taken_t.all():
+            break
+        for i, d in enumerate(ds):
+            if fallen[i] or not ok[i] or (taken[i] and taken_t[i]):
+                continue
+            d.ctrl[:] = np.clip(ctrl[i], lo, hi)
+            mujoco.mj_step(m, d, nstep=env.substeps)
+            if not np.isfinite(d.qpos).all():
+                ok[i] = False
+                continue
+            up = d.xmat[pelvis].reshape(3, 3)[2, 2]
+            fallen[i] = d.qpos[2] < cfg.min_pelvis_height or up < np.cos(cfg.max_tilt)
+        if progress is not None and t % 200 == 0:
+            progress(t, n_ticks)
+    out = {key: rec[key] for key in _REC}
+    out.update({f"t_{key}": rec_t[key] for key in _REC})
+    if log:
+        out.update({f"log_{key}": np.moveaxis(np.asarray(v), 0, 1) for key, v in trace.items()})
+    for key in ("fallen", "ok"):
+        out[key], out[f"t_{key}"] = out[key].astype(bool), out[f"t_{key}"].astype(bool)
+    for key in ("step_count", "stance"):
+        out[key], out[f"t_{key}"] = out[key].astype(int), out[f"t_{key}"].astype(int)
+    return out
+
+
+def _foot_forces(m: mujoco.MjModel, d: mujoco.MjData, feet) -> np.ndarray:
+    """(2, 3) world contact force on each foot (left, right), N."""
+    out, f6 = np.zeros((2, 3)), np.zeros(6)
+    for j in range(d.ncon):
+        con = d.contact[j]
+        for leg, geoms in enumerate(feet):
+            sign = 1.0 if con.geom2 in geoms else -1.0 if con.geom1 in geoms else 0.0
+            if sign:
+                mujoco.mj_contactForce(m, d, j, f6)
+                out[leg] += sign * con.frame.reshape(3, 3).T @ f6[:3]
+    return out
+
+
+def _direct_mjx(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
+    """MJX plant (``track_direct``'s ``plant="mjx"``): one jitted, vmapped ``lax.scan``."""
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
+
+    del progress, log
+    state0 = env.reset(jax.random.PRNGKey(0))
+    tick = _direct_tick(ctl, ctl.indices, env.sys, recompute=False)
+    end_tick = jnp.asarray(np.round(T.sum(axis=1) / env.dt), jnp.int32)
+    T1 = jnp.asarray(T[:, 1], jnp.float32)
+    dt = env.dt
+
+    def one(qpos, qvel, ref, end_tick, T1):
+        data = mjx.forward(env.sys, state0.pipeline_state.data.replace(qpos=qpos, qvel=qvel))
+        st = state0.replace(pipeline_state=state0.pipeline_state.replace(data=data))
+        cs = ctl.init(ref)
+        nan3 = jnp.full(3, jnp.nan)
+        td0 = dict(time=jnp.full((), jnp.nan), com=nan3, com_vel=nan3)
+
+        def record(st, cs, td, com, com_vel, feet):
+            h = st.pipeline_state.health
+            return dict(fallen=h.fallen, ok=~h.frozen, step_count=cs.step_count,
+                        stance=cs.stance, td_pos=cs.td_pos, com=com, com_vel=com_vel,
+                        stance_foot=feet[cs.stance], time=st.pipeline_state.time,
+                        td_time=td["time"], td_com=td["com"], td_com_vel=td["com_vel"],
+                        sat_ticks=cs.sat_count.sum())  # fmt: skip
+
+        def body(carry, t):
+            st, cs, td, rec, rec_t, taken, taken_t = carry
+            ctrl, cs, com, com_vel, feet = tick(cs, st.pipeline_state.data, ref)
+            first = (cs.step_count == 1) & jnp.isnan(td["time"])
+            now_td = dict(time=st.pipeline_state.time, com=com, com_vel=com_vel)
+            td = jax.tree.map(lambda a, b: jnp.where(first, a, b), now_td, td)
+            now = record(st, cs, td, com, com_vel, feet)
+            h = st.pipeline_state.health
+            bad = h.fallen | h.frozen
+            apex = (((cs.step_count == 1) & (cs.t_dom >= T1 - 0.5 * dt)) | bad) & ~taken
+            at_t = ((t == end_tick) | bad) & ~taken_t
+            rec = jax.tree.map(lambda a, b: jnp.where(apex, a, b), now, rec)
+            rec_t = jax.tree.map(lambda a, b: jnp.where(at_t, a, b), now, rec_t)
+            st = env.step(st, ctrl)
+            return (st, cs, td, rec, rec_t, taken | apex, taken_t | at_t), None
+
+        rec0 = record(st, cs, td0, *tick(cs, data, ref)[2:])
+        no = jnp.zeros((), bool)
+        carry = (st, cs, td0, rec0, rec0, no, no)
+        (_, _, _, rec, rec_t, _, _), _ = jax.lax.scan(body, carry, jnp.arange(n_ticks))
+        return rec, rec_t
+
+    f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
+    rec, rec_t = jax.jit(jax.vmap(one))(f32(sub["qpos"]), f32(sub["qvel"]), ref, end_tick, T1)
+    out = {key: np.asarray(rec[key]) for key in _REC}
+    out.update({f"t_{key}": np.asarray(rec_t[key]) for key in _REC})
+    return out
