@@ -5,8 +5,8 @@ phase state machine compiled with ``bt.compile``, the edge search included (``--
 plus the compliance controller) drives the first ``--batch`` of ``insertion_table``'s trials of
 ``--category`` (its sampler and seed: position error up to ``--error`` x the diagonal,
 +-``--angle`` deg, variants 0, 2, 4, 6, 8 cycled) as ONE MJX rollout (``MjxBatch``: the variants
-share one model structure, ``vmap`` over trials in ``lax.scan``, chunks under a ``while_loop``
-until every trial's trees ended or ``--t-max``), and the same trials one by one on the C-MuJoCo
+share one model structure, ``vmap`` over trials in ``lax.scan``, a jitted chunk called from a
+Python loop until every trial's trees ended or ``--t-max``), and the same trials one by one on the C-MuJoCo
 bench with the same jitted policy (``run_host``); it prints each trial's final phase on both
 plants, the outcome agreement and the times (``--json PATH`` writes them, with the build,
 compile and rollout wall times).
@@ -155,7 +155,7 @@ def policy_main(args) -> None:
     t0 = time.perf_counter()
     batch.compile(args.t_max)
     compile_s = time.perf_counter() - t0
-    outs, st, rollout_s = batch.run(args.t_max)
+    outs, st, rollout_s, _ = batch.run(args.t_max)
     steps = int(np.max(np.asarray(st.k)))
     res = {"category": args.category, "variants": [g.name for g in gs], "batch": len(sel),
            "t_max": args.t_max, "strategy": args.strategy, "device": str(jax.devices()[0]),

@@ -18,9 +18,29 @@ are run here (``host_phases``). Outcomes of plants made elsewhere merge in from 
 (``<plant>_trials.jsonl``): a GPU run (``configs/insertion_mjx_gpu.yaml``: ``mjx=true
 host=false``) compares its rollouts with the host outcomes of ``benchmarks/insertion_mjx_seed0``.
 MJX: all trials of a category are ONE batched rollout (``MjxBatch``: the variants without their
-visual pins share one model structure); with ``mjx_parallel_compile`` the five categories'
-rollouts compile at once in threads, then run one after another; metrics give compile and
-rollout wall time per category.
+visual pins share one model structure; with ``mjx_merge`` the categories whose benches share one,
+D-Sub, IEC and HDMI, are one rollout of their 150 trials: three compiles for the five
+categories, not five); with ``mjx_parallel_compile`` the rollouts compile at once in threads
+and each rolls out as soon as its compile is done. A rollout is the jitted chunk of
+``mjx_chunk`` control periods called from a Python loop: a trial's row goes to
+``mjx_trials.jsonl`` in the chunk it ends (its state frozen from then on), so a run cut short
+keeps what it finished and the same command resumes it; every chunk's progress (trials ended,
+simulated s, wall s) goes to ``mjx_progress.jsonl`` and stdout; ``mjx_deadline_s`` stops the
+rollouts in time to write the tables. Metrics give build, compile and rollout wall time per
+rollout; ``agreement.csv`` the per-trial agreement of every pair of plants per category with
+the trials that differ (final phases).
+
+Compile (session 5, ``benchmarks/insertion_mjx_compile.py``, CPU here, 2 cores at load 4-8,
+D-Sub batch 2, persistent cache off; XLA compile CPU s): ``vmap(mjx.step)`` alone 35 (16.8k
+StableHLO lines), the policy step with the tick (all leaves, the edge search) 15.5 (13.0k),
+without the tick 0.7; one control period (scan of 5 physics steps, tick under ``lax.cond``) 49
+(29.9k: the two add up); the chunk function with 1 period 63, with a scan of 100 periods 74
+(30.2k lines: the scan length adds no code). So MJX physics is ~2/3 of the compile, the tick
+~1/3, and the chunk length or the Python loop does not matter; what helps is fewer compiles
+(``mjx_merge``) and, on the GPU, no autotuning (``scripts/gpu_run.sh``:
+``--xla_gpu_autotune_level=0``). Categories of different structures cannot share a compile:
+BNC (26 geoms with capsules) and RJ45 (a tab body, nv 7) differ from the 14-box benches in
+static fields (geom types, body tree), which MJX specialises on.
 
 Measured (session 4, CPU here, 2 cores at load 20-31, niced; seed 0, the default config, host
 plants split over processes with ``host_categories`` and merged with ``cached_only`` +

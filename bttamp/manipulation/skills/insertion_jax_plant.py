@@ -177,6 +177,14 @@ def batch_models(models):
     return jax.tree_util.tree_unflatten(tdef, out), jax.tree_util.tree_unflatten(tdef, axes)
 
 
+def _host_device():
+    """The CPU device (the default one where no CPU backend is up, e.g. JAX_PLATFORMS=cuda)."""
+    try:
+        return jax.devices("cpu")[0]
+    except RuntimeError:
+        return jax.devices()[0]
+
+
 class MjxBatch:
     """Trials of one connector category as one batched MJX rollout.
 
@@ -209,7 +217,7 @@ class MjxBatch:
         # built on the host CPU (thousands of small arrays per trial), then put on the default
         # device at once: on a GPU, per-trial transfers and eager stacking cost more than the
         # whole build
-        with jax.default_device(jax.devices("cpu")[0]):
+        with jax.default_device(_host_device()):
             mxb, self.axes = batch_models([mjx.put_model(b.model) for b in benches])
             ds = [mjx.put_data(b.model, b.data) for b in benches]
             d0 = jax.tree.map(lambda *a: jnp.stack(a), *ds)
