@@ -421,3 +421,44 @@ def test_visual_free_benches_same_physics_one_mjx_structure():
     bnc = mjx.put_model(make_bench(connector_variants("bnc")[0], visual=False).model)
     with pytest.raises(ValueError, match="geom_type|do not share"):
         batch_models([models[0], bnc])
+
+
+def test_mjx_batch_loop_freezes_ended_trials_reports_each_in_its_chunk():
+    """``MjxBatch.run``'s Python loop over the jitted chunk, on a stand-in plant (no MJX: a
+    period adds ``control_steps`` to the step count and ends a trial at its own step): a trial
+    is reported (``on_end``) in the chunk where it ends, its state is frozen from then on (the
+    stand-in physics counter stops), a trial that never ends stops at ``t_max`` (IDLE), and
+    the loop ends when all have ended, one progress entry per chunk."""
+    from bttamp.bt import IDLE, RUNNING
+    from bttamp.manipulation.skills.insertion_jax_plant import MjxBatch
+
+    class Policy:  # the real clock and stop; periods of 5 steps of 2 ms
+        dt, control_steps, timeout = 0.002, 5, 1.0
+        time, stop = ij.InsertionPolicy.time, ij.InsertionPolicy.stop
+
+        def outcome(self, st):  # (as the real one) from the memory alone: [end step, step]
+            return {"end": float(st.bb["mem"][0]), "k": int(st.bb["mem"][1])}
+
+    def period(mx, d, st, t_max):  # d: periods simulated; mem: [step the trial ends at, step]
+        k, mem = st.k + 5, st.bb["mem"]
+        status = jnp.where(k >= mem[0], SUCCESS, st.status).astype(jnp.int32)
+        return d + 1, st._replace(k=k, status=status, bb={"mem": mem.at[1].set(k)})
+
+    b = MjxBatch.__new__(MjxBatch)
+    b.policy, b.chunk, b.axes, b.batch, b._period = Policy(), 4, None, 3, period
+    mem = np.array([[10, 0], [45, 0], [1e6, 0]], np.float32)  # ends: chunk 0, chunk 2, t_max
+    b.mxb, b.d0 = jnp.zeros(()), jnp.zeros(3, jnp.int32)
+    b.st0 = ij.PolicyState(None, {"mem": jnp.asarray(mem)}, jnp.zeros((3, 6)), jnp.zeros((3, 6)),
+                           jnp.zeros((3, 6)), jnp.zeros(3, jnp.int32),
+                           jnp.full(3, RUNNING, jnp.int32))  # fmt: skip
+    b._run, b._exe = jax.jit(b._chunk), None
+    ended, chunks = {}, []
+    outs, st, _, progress = b.run(0.25, on_end=lambda i, o: ended.setdefault(i, len(chunks)),
+                                  on_chunk=chunks.append)  # fmt: skip
+    assert ended == {0: 0, 1: 2, 2: 6}  # 20 steps (4 periods) a chunk; 0.25 s = 125 steps
+    assert [o["k"] for o in outs] == [10, 45, 125]  # frozen once ended (step count and memory)
+    np.testing.assert_array_equal(np.asarray(st.k), [10, 45, 125])
+    np.testing.assert_array_equal(np.asarray(st.status), [SUCCESS, SUCCESS, IDLE])
+    d1, _ = b._exe(b.mxb, b.d0, b.st0, jnp.float32(0.25))  # one chunk: trial 0 ends in period 2
+    np.testing.assert_array_equal(np.asarray(d1), [2, 4, 4])  # then its physics is frozen too
+    assert len(progress) == len(chunks) == 7 and progress[-1]["ended"] == 3
