@@ -63,6 +63,7 @@ __all__ = [
     "grasp_on_arm",
     "grasp_rise",
     "grasp_slip",
+    "release_gap",
     "reseat_on_arm",
     "tip_wrench",
 ]
@@ -119,6 +120,11 @@ RESEAT_SLIP = 1.5e-3
 # pads close on the handle alone (``_tab_lock``).
 TAB_REGRASP = 0.005
 RESEAT_TILT = 0.01
+# m, each side between a released handle and the partly opened pads (``release_gap``). Fully
+# open (93 mm between the pad centres) the fingers reached the neighbouring module port's
+# plug 50 mm away: measured in the task, the BNC's release after its twist lock (fingers
+# along the port row) pushed the seated IEC plug's handle 1.5 mm and unseated it.
+RELEASE_CLEARANCE = 0.008
 
 
 class HeldPlug:
@@ -236,6 +242,15 @@ class ArmInsertionPlant:
         return Obs(self.world.time, x, self.motion.lam.copy(), self.mouth - float(x[2]))
 
 
+def release_gap(world, body: str, g: ac.ConnectorGeometry) -> float:
+    """m between the pads to release (or come down around) plug ``body``: its handle's extent
+    across the fingers (plug y; RJ45: with the latch lever, which stands up to 3.7 mm proud)
+    plus ``RELEASE_CLEARANCE`` each side."""
+    half = float(world.model.geom_size[world.model.geom(body + "_handle").id][1])
+    lever = 0.0037 if g.lock == "tab" else 0.0
+    return 2.0 * (half + RELEASE_CLEARANCE) + lever
+
+
 def grasp_rise(g: ac.ConnectorGeometry) -> float:
     """m, the nominal grasp height of connector ``g`` above its handle's centre
     (``GRASP_RISE_LOCK`` by lock type, else ``GRASP_RISE``)."""
@@ -329,7 +344,7 @@ def grasp_on_arm(skill, g: ac.ConnectorGeometry, body: str, hover: float,
     T = grasp_pose(w, body, rise)
     T_nominal = np.linalg.inv(grasp_pose(w, body, nominal)) @ tip_pose(w, body)
     up = se3([0, 0, hover], np.eye(3))
-    yield from gripper(skill, "open")
+    yield from gripper(skill, "open", release_gap(w, body, g))
     yield from skill.move(up @ T, allow=(body,))
     yield from skill.move(T, v=0.05, allow=(body,))
     yield from gripper(skill, "close")
@@ -406,7 +421,7 @@ def insert_on_arm(skill, g: ac.ConnectorGeometry, port_body: str, error, hover: 
 
     if g.lock == "tab":
         yield from _tab_lock(skill, g, plug, T_hole, p, mem, port_body, timeout)
-    yield from gripper(skill, "open")
+    yield from gripper(skill, "open", release_gap(w, plug.body, g))
     w.held, w.payload = None, ()
     yield from skill.move(up @ w.tcp_pose(commanded=True), v=0.05, allow=(plug.body,))
     return mem
@@ -432,7 +447,7 @@ def _tab_lock(skill, g, plug, T_hole, p, mem, port_body, timeout):
     from bttamp.manipulation._skills import gripper
 
     w = skill.world
-    yield from gripper(skill, "open")
+    yield from gripper(skill, "open", release_gap(w, plug.body, g))
     yield from skill.wait(0.2)
     T = se3([0, 0, TAB_REGRASP], np.eye(3)) @ w.tcp_pose(commanded=True)
     yield from skill.move(T, v=0.02, allow=(plug.body,))
@@ -483,7 +498,7 @@ def reseat_on_arm(skill, g: ac.ConnectorGeometry, hover: float, timeout=60.0):
             raise SkillError(f"re-grasp of {plug.body}: {e}") from e
         from bttamp.manipulation._skills import gripper
 
-        yield from gripper(skill, "open")
+        yield from gripper(skill, "open", release_gap(w, plug.body, g))
         w.held, w.payload = None, ()
         yield from skill.move(se3([0, 0, hover], np.eye(3)) @ w.tcp_pose(commanded=True),
                               v=0.05, allow=(plug.body,))  # fmt: skip

@@ -62,7 +62,14 @@ from bttamp.sim import arm_constants as K
 from bttamp.sim import arm_mechanisms as mech
 from bttamp.sim import arm_tools
 
-__all__ = ["AssemblyBinding", "BenchBridge", "inject_fault", "module_output", "move_rack"]
+__all__ = [
+    "AssemblyBinding",
+    "BenchBridge",
+    "inject_fault",
+    "module_output",
+    "move_rack",
+    "plug_seated",
+]
 
 _S, _F, _I = bt.Str, bt.Float, bt.Input
 _UP = 0.1  # m, tool approach height above its dock
@@ -541,6 +548,10 @@ class _Connector(_Task):
             yield from ai.unplug_on_arm(self, g, f"plug_{cat}", hover, rise=rise)
             w.bench.runs.append(("unplug-arm", port, True, w.time - t0))
             return
+        if getattr(w, "held", None) is None and w.bench.results.get(port, {}).get("ok"):
+            if plug_seated(w, cat, body):  # a retry after a failure past the release
+                w.note(self.node.path, f"{cat} plug already seated in {port}")
+                return
         err = w.bench.errors.get(port)
         err = w.bench.perceive(port) if err is None else err
         w.bench.errors.pop(port, None)  # used up: a retry re-perceives
@@ -611,6 +622,14 @@ def seat_plug(world, category: str, port_body: str) -> None:
     mujoco.mj_forward(m, d)
 
 
+def plug_seated(world, category: str, port_body: str, tol: float = 1e-3) -> bool:
+    """Plug ``plug_<category>``'s frame is within ``tol`` m of its seated pose in ``port_body``
+    (``arm_connectors.insert_offset``; the sim state stands in for perception)."""
+    g = world.scene.cfg.geometries()[category]
+    T_want = _body_T(world, port_body) @ se3([0, 0, ac.insert_offset(g)], np.eye(3))
+    return bool(np.linalg.norm((_body_T(world, f"plug_{category}") - T_want)[:3, 3]) < tol)
+
+
 def module_output(world, binding: AssemblyBinding, plugged: dict) -> dict:
     """The module's output check (§5.6.1 step 4), measured on the simulation.
 
@@ -638,10 +657,9 @@ def module_output(world, binding: AssemblyBinding, plugged: dict) -> dict:
     for conn, port in plugged.items():
         cat = binding.connectors[conn]
         body = binding.ports[port]
-        g = world.scene.cfg.geometries()[cat]
-        T_want = _body_T(world, body) @ se3([0, 0, ac.insert_offset(g)], np.eye(3))
-        err = float(np.linalg.norm((_body_T(world, f"plug_{cat}") - T_want)[:3, 3]))
         bench = world.bench.results.get(port, {})
-        out[f"{conn}_in_{port}"] = bool(err < 1e-3 and bench.get("ok") and bench.get("locked"))
+        out[f"{conn}_in_{port}"] = bool(
+            plug_seated(world, cat, body) and bench.get("ok") and bench.get("locked")
+        )
     out["valid"] = all(v for k, v in out.items() if isinstance(v, bool))
     return out

@@ -398,13 +398,31 @@ _FINGER = "g_right_driver_joint"
 _CLOSED = 0.78  # rad: fully closed within a few hundredths of the 0.8 rad limit
 
 
-def gripper(skill, command):
+# The 2F-85's position servo: (ctrl, m between the pads' centres), measured in the arm scene
+# (C MuJoCo, fingers settled 1 s per value); the pads are 8 mm thick.
+_PAD_SEPARATION = ((0, 0.0931), (60, 0.0748), (100, 0.0615), (140, 0.0475), (160, 0.0403),
+                   (180, 0.0330), (200, 0.0256), (255, 0.0082))  # fmt: skip
+_PAD_THICKNESS = 0.008
+
+
+def gripper_ctrl(gap: float) -> float:
+    """The 2F-85 command that opens its pads' inner faces ``gap`` m apart (``_PAD_SEPARATION``;
+    clipped to the full opening, 85 mm)."""
+    c, sep = np.array(_PAD_SEPARATION).T
+    return float(np.interp(gap + _PAD_THICKNESS, sep[::-1], c[::-1]))
+
+
+def gripper(skill, command, gap: float | None = None):
+    """Generator: open or close the 2F-85 and wait until the fingers settle. ``gap``: m between
+    the pads for "open" (None: fully open, 85 mm): a partial opening releases an object
+    without the opening fingers reaching its neighbours."""
     w = skill.world
     if w.tool() != K.GRIPPER:
         raise SkillError(f"gripper command needs the gripper in hand (in hand: {w.tool()})")
     if command not in ("open", "close"):
         raise SkillError(f"gripper command {command!r}; expected 'open' or 'close'")
-    w.data.ctrl[w.model.actuator(K.GRIPPER_ACTUATOR).id] = 255.0 if command == "close" else 0.0
+    ctrl = 255.0 if command == "close" else (0.0 if gap is None else gripper_ctrl(gap))
+    w.data.ctrl[w.model.actuator(K.GRIPPER_ACTUATOR).id] = ctrl
     j = w.model.joint(_FINGER)
     qadr, dadr = w.model.jnt_qposadr[j.id], w.model.jnt_dofadr[j.id]
     t0 = w.time
