@@ -63,6 +63,7 @@ __all__ = [
     "grasp_on_arm",
     "grasp_rise",
     "grasp_slip",
+    "payload_wrench",
     "release_gap",
     "reseat_on_arm",
     "tip_wrench",
@@ -146,13 +147,13 @@ class HeldPlug:
         return float(np.linalg.norm(T_tip[:3, 3] - self.T_grasp[:3, 3])), float(np.arccos(c))
 
 
-def tip_wrench(world, T_hole: np.ndarray, p_tip: np.ndarray) -> np.ndarray:
+def tip_wrench(world, T_hole: np.ndarray, p_tip: np.ndarray, lam=None) -> np.ndarray:
     """(6,) tared wrench the plug applies on the environment, hole axes, torque about the tip.
 
-    ``ArmWorld.wrench`` is world-axes with the torque about the F/T site s; about the tip p
-    it is tau_p = tau_s + (s - p) x f (eq. 5.10's lever), then both parts are rotated into
-    the hole frame."""
-    lam = world.wrench()
+    ``ArmWorld.wrench`` (or ``lam``, (6,) in its convention) is world-axes with the torque
+    about the F/T site s; about the tip p it is tau_p = tau_s + (s - p) x f (eq. 5.10's
+    lever), then both parts are rotated into the hole frame."""
+    lam = world.wrench() if lam is None else np.asarray(lam, float)
     s = world.data.site_xpos[world.scene.ft_site]
     f, tau = lam[:3], lam[3:] + np.cross(s - p_tip, lam[:3])
     R = T_hole[:3, :3]
@@ -165,11 +166,14 @@ class ArmInsertionMotion(Motion):
     Args:
       world: ``ArmWorld``; plug: ``HeldPlug``; T_hole: (4, 4) estimated hole frame, world.
       tau_filter: s, F/T low-pass time constant; v_max: (m/s, rad/s) twist limits (the
-        bench's); force_limit: N, |lambda| above which the motion fails (the arm's safety).
+        bench's); force_limit: N, |lambda| above which the motion fails (the arm's safety);
+        bias: (6,) ``ArmWorld.wrench`` that reads zero (default: the reading now, the plug in
+        hand; ``grasp_on_arm``'s tare "empty": the empty gripper's reading plus the plug's
+        weight, ``payload_wrench``).
     """
 
     def __init__(self, world, plug: HeldPlug, T_hole, tau_filter=TAU_FILTER, v_max=(0.05, 2.0),
-                 force_limit: float = 40.0):  # fmt: skip
+                 force_limit: float = 40.0, bias=None):  # fmt: skip
         from bttamp.manipulation.skills.insertion_phases import hold
 
         self.plug, self.T_hole = plug, np.asarray(T_hole, float)
@@ -178,7 +182,7 @@ class ArmInsertionMotion(Motion):
         self.v_max = np.r_[np.full(3, v_max[0]), np.full(3, v_max[1])]
         self.force_limit = force_limit
         x, p = self.pose(world)
-        self.bias = tip_wrench(world, self.T_hole, p)  # Zero F/T with the plug in hand
+        self.bias = tip_wrench(world, self.T_hole, p, bias)  # Zero F/T with the plug in hand
         self.lam = np.zeros(6)
         self.command = hold(x)
         self.hold_rotation, self.kp_rot = HOLD_ROTATION, float(self.command.kp_x[3])
@@ -323,15 +327,34 @@ def _home_port(world, body: str) -> str | None:
     return name
 
 
+def payload_wrench(world, body: str) -> np.ndarray:
+    """(6,) ``ArmWorld.wrench`` of plug ``body``'s weight hanging in the fingers (its model mass
+    at its centre of mass; UR's set_payload): f = (0, 0, +m g) in that convention (measured:
+    a BNC plug, 30.8 g, read +0.299 N of z in free air against the empty gripper), torque
+    (c - s) x f about the F/T site s."""
+    m, d = world.model, world.data
+    b = m.body(body).id
+    f = np.array([0.0, 0.0, -float(m.body_subtreemass[b]) * float(m.opt.gravity[2])])
+    return np.r_[f, np.cross(d.subtree_com[b] - d.site_xpos[world.scene.ft_site], f)]
+
+
 def grasp_on_arm(skill, g: ac.ConnectorGeometry, body: str, hover: float,
-                 home: str | None = None, rise: float | None = None):  # fmt: skip
+                 home: str | None = None, rise: float | None = None, tare: str = "grasp"):  # fmt: skip
     """Generator: open, come down over plug ``body`` in its port and close the fingers on its
     handle (``rise`` m above the handle's centre, default and NaN: the nominal grasp
     ``grasp_rise(g)``, where ``HeldPlug.T_grasp`` is); leaves ``world.held`` set (``home``: the
     port it came from, default the one it sits in). Returns (``ArmInsertionPlant`` on the plug
     with the hole frame where the robot holds it, ``InsertionMemory``): the tip (from the
     grasp) shifted back by the seated offset - the fingers locate the plug, no port estimate
-    is needed."""
+    is needed.
+
+    ``tare``: "grasp" zeroes the F/T with the plug grasped in its port, which includes what the
+    closing pads press it into the port with (measured on a BNC: -2.3 to +3.8 N of z, by the
+    opening the fingers closed from and how long they settled); "empty" zeroes it on the
+    empty gripper's reading before the fingers close plus the plug's weight
+    (``payload_wrench``), so that a phase's force is the force on the plug (a pull test)."""
+    if tare not in ("grasp", "empty"):
+        raise SkillError(f"grasp_on_arm: tare {tare!r}; expected 'grasp' or 'empty'")
     from bttamp.manipulation._skills import gripper
     from bttamp.manipulation.skills.insertion_phases import InsertionMemory
 
@@ -347,14 +370,18 @@ def grasp_on_arm(skill, g: ac.ConnectorGeometry, body: str, hover: float,
     yield from gripper(skill, "open", release_gap(w, body, g))
     yield from skill.move(up @ T, allow=(body,))
     yield from skill.move(T, v=0.05, allow=(body,))
+    if tare == "empty":
+        yield from skill.wait(0.1)
+    empty = w.wrench()
     yield from gripper(skill, "close")
+    bias = empty + payload_wrench(w, body) if tare == "empty" else None
     home = home if home is not None else _home_port(w, body)
     plug = HeldPlug(g.category, body, np.linalg.inv(w.tcp_pose()) @ tip_pose(w, body), home)
     plug.T_grasp = T_nominal
     w.held, w.payload = plug, (body,)
     T_tip = w.tcp_pose() @ plug.T_tip
     T_hole = T_tip @ se3([0, 0, -ac.insert_offset(g)], np.eye(3))
-    motion = w.run(ArmInsertionMotion(w, plug, T_hole))
+    motion = w.run(ArmInsertionMotion(w, plug, T_hole, bias=bias))
     return ArmInsertionPlant(w, motion, g), InsertionMemory()
 
 
@@ -451,9 +478,11 @@ def _tab_lock(skill, g, plug, T_hole, p, mem, port_body, timeout):
     yield from skill.wait(0.2)
     T = se3([0, 0, TAB_REGRASP], np.eye(3)) @ w.tcp_pose(commanded=True)
     yield from skill.move(T, v=0.02, allow=(plug.body,))
+    yield from skill.wait(0.1)
+    empty = w.wrench()  # the pull test's zero: the empty gripper plus the plug's weight
     yield from gripper(skill, "close")
     plug.T_tip = np.linalg.inv(w.tcp_pose()) @ tip_pose(w, plug.body)
-    motion = w.run(ArmInsertionMotion(w, plug, T_hole))
+    motion = w.run(ArmInsertionMotion(w, plug, T_hole, bias=empty + payload_wrench(w, plug.body)))
     plant = ArmInsertionPlant(w, motion, g)
     test = bt.Sequence(bt.Leaf("Lock"), bt.Leaf("PullTest"), name="TabLock")
     status, reason = yield from run_phases(w, plant, test, p, mem, timeout)

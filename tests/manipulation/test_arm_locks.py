@@ -20,7 +20,8 @@ pytestmark = pytest.mark.filterwarnings("ignore:Attach conflict")
 class _PullOnArm(asm._Task):
     """Runs ``world.steps`` on the storage plug of ``category``: each (rise, phase) grasps the
     plug ``rise`` m above its handle centre (None: keep the grasp; else open, go up and grasp
-    again) and runs the insertion phase; records (phase, status, reason, rise m of the plug's
+    again; the F/T zeroed on the empty gripper plus the plug's weight, so that the pull test's
+    10 N is the force on the plug) and runs the insertion phase; records (phase, status, reason, rise m of the plug's
     tip over the phase) in ``world.pulls``."""
 
     NAME = "TestPullOnArm"
@@ -37,7 +38,8 @@ class _PullOnArm(asm._Task):
                     w.stop()
                     yield from gripper(self, "open")
                     w.held, w.payload = None, ()
-                plant, mem = yield from ai.grasp_on_arm(self, g, body, 0.02, rise=rise)
+                plant, mem = yield from ai.grasp_on_arm(self, g, body, 0.02, rise=rise,
+                                                        tare="empty")  # fmt: skip
             z0 = ai.tip_pose(w, body)[2, 3]
             status, reason = yield from ai.run_phases(w, plant, bt.Leaf(name), p, mem, 10.0)
             w.pulls.append((name, status, reason, ai.tip_pose(w, body)[2, 3] - z0))
