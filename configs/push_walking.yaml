@@ -20,6 +20,9 @@
 # PD + ALIP with walking.step_period=0.3 (T 0.275 s at 0.5 m/s instead of 0.395 s; same 16 phases
 # per direction, runs s4_pd_v05_T03_r / _l, 170 s CPU): 32 / 32 up and recovered (Wilson 89-100 %):
 # the step time, i.e. how soon the push-side foot swings, decides the stance-side pushes.
+# Session 5: the step-timing adaptation (push_demo key step_timing, WalkingConfig.step_timing)
+# and a random push side (trigger_steps [6, 7]); C-plant version and numbers:
+# configs/push_walking_cplant.yaml; GPU: configs/push_walking_timing_gpu.yaml.
 experiment: push_demo
 run: walking
 controller: walking

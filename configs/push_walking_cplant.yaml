@@ -4,6 +4,12 @@
 # 6 (right stance) or 7 (left stance), so the push side is random too: 2 directions x 2 steps x
 # 16 phases = 64 trials, followed >= 3.4 s after the push. step_timing: the WalkingConfig
 # step-timing adaptation (bttamp.control._footstep.alip_step_time).
+# Measured (session 5, CPU here, 2 cores at load 7-9, C plant, 0.3 m/s, 64 trials):
+#   step_timing: true  (run=wp_on_v05, 193 s CPU user+sys): 64 / 64 up (Wilson 95 % 94-100 %),
+#     55 / 64 recovered (75-92 %); toward the stance foot 31 / 31 up, 24 / 31 recovered (the
+#     misses end 0.10-0.14 m/s off, drifting back against the push: the lateral speed integral).
+#   step_timing=false  (run=wp_off_v05, 238 s CPU): 41 / 64 up (52-75 %), 37 / 64 recovered;
+#     toward the stance foot 12 / 31 up (39 %), toward the swing foot 29 / 33.
 experiment: push_demo
 run: walking_cplant
 plant: c

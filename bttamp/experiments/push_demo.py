@@ -319,7 +319,8 @@ def _plots_one(cfg, out, table, pos, vel, speed, suffix) -> None:
     survived = np.isnan(table["fall_time"]).astype(float)
     what = "grid" if cfg.phase_sampling == "grid" else "uniform random, binned"
     title = f"Cassie, {_who(cfg, speed)}, {cfg.kind} push"
-    ylabel = f"trigger phase φ of step {cfg.trigger_step} ({what})"
+    steps = "/".join(str(k) for k in trigger_steps(cfg))
+    ylabel = f"trigger phase φ of step {steps} ({what})"
     up = f"fraction still up after {cfg.duration:g} s"
     nr = len(labels)
     save("survival_heatmap", plotting.heatmap(
@@ -332,6 +333,20 @@ def _plots_one(cfg, out, table, pos, vel, speed, suffix) -> None:
         xlabel="push direction (deg from +x; 90 = left)", ylabel=ylabel, label=up,
         title=title + " (all magnitudes)", vmin=0.0, vmax=1.0,
     ))  # fmt: skip
+    if "push_side" in table and np.any(table["push_side"] >= 0):
+        side_col = np.where(table["push_side"] >= 0, table["push_side"], 0)
+        known = table["push_side"] >= 0
+        for name, values in (("survival", survived), ("recovery", table.get("recovered"))):
+            if values is None:
+                continue
+            save(f"{name}_phase_side", plotting.heatmap(
+                [0, 1], labels,
+                binned_mean(np.asarray(values, float)[known], rows[known], side_col[known], nr, 2),
+                xlabel="push side: 0 toward the swing foot, 1 toward the stance foot", ylabel=ylabel,
+                label=up if name == "survival" else f"recovered (|v - v_cmd| < "
+                f"{cfg.recovery_tolerance:g} m/s)", title=title + " (all magnitudes)",
+                vmin=0.0, vmax=1.0,
+            ))  # fmt: skip
     if "recovered" in table:
         save("recovery_phase_direction", plotting.heatmap(
             dirs, labels, binned_mean(table["recovered"], rows, dir_col, nr, len(dirs)),
@@ -487,7 +502,7 @@ def _make_c_plant_chunk_fn(cfg: Config):
         push_stance, push_step = np.full(n, -1, np.int32), np.full(n, -1, np.int32)
         v_before, v_after = np.zeros((n, 3)), np.zeros((n, 3))
         fallen, diverged = np.zeros(n, bool), np.zeros(n, bool)
-        retimed = np.zeros(n, np.int32)
+        retimed, retimed_before = np.zeros(n, np.int32), np.zeros(n, np.int32)
         rec = {k: [] for k in ("com", "com_vel", "fallen", "pelvis_z", "tilt", "qpos")}
         for i in range(steps):
             t = i * dt
@@ -498,7 +513,9 @@ def _make_c_plant_chunk_fn(cfg: Config):
             ctrl, com, vcom = np.asarray(ctrl), np.asarray(com), np.asarray(vcom)
             count = np.asarray(cs.step_count)
             phase = np.asarray(cs.t_step) / np.asarray(cs.duration)
-            retimed += (count == prev_count) & (np.asarray(cs.duration) < prev_duration - 1e-6)
+            shortened = (count == prev_count) & (np.asarray(cs.duration) < prev_duration - 1e-6)
+            retimed += shortened
+            retimed_before += shortened & ~started  # unpushed walking so far
             start = ~started & (np.asarray(points["magnitude"]) != 0) & (
                 ((count == trig_step) & (phase >= trig_phase)) | (count > trig_step)
             )  # fmt: skip
@@ -553,7 +570,8 @@ def _make_c_plant_chunk_fn(cfg: Config):
             "push_ctrl_phase": push_phase,
             "push_stance": push_stance,
             "push_ctrl_step": push_step,
-            "timing_adaptations": retimed,
+            "timing_adaptations": retimed,  # control ticks that shortened the step
+            "timing_adaptations_before_push": retimed_before,
             "com_trace": trace["com"],
             "com_vel_trace": trace["com_vel"],
             "pelvis_z_trace": trace["pelvis_z"],

@@ -222,7 +222,8 @@ def test_walking_sweep_plots_and_metrics_from_a_synthetic_table():
     _plots(cfg, types.SimpleNamespace(save_figure=save_figure), table, pos, pos)
     for v in ("_v0", "_v0p5"):
         for name in ("survival_heatmap", "survival_phase_direction", "recovery_phase_direction",
-                     "recovery_heatmap", "com_travel_heatmap", "time_to_fall_polar"):  # fmt: skip
+                     "recovery_heatmap", "com_travel_heatmap", "time_to_fall_polar",
+                     "survival_phase_side", "recovery_phase_side"):  # fmt: skip
             assert name + v in saved
     m = _walking_metrics(cfg, table)
     assert m["survival"]["k"] == n // 2 and m["recovery"]["k"] == 6  # 2 speeds x 3 slots
