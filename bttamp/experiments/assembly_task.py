@@ -76,6 +76,7 @@ was not found.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import resource
 import time
@@ -106,6 +107,8 @@ class Config(ExperimentConfig):
     fault_repeats: int = 2  # failures of coupling_fault / stuck_plug (the trees retry twice)
     perception: Literal["sim", "fiducial"] = "sim"  # module/port poses: sim state + sampled
     # error, or the module's ArUco marker on the wrist camera (needs MUJOCO_GL=egl)
+    cpu_limit_s: float = 0.0  # CPU s after which a trial is stopped (a failure); 0: none
+    profile: bool = False  # cProfile each trial: profile_<seed>.txt (top functions, CPU)
 
 
 def _check(cfg: Config) -> None:
@@ -198,12 +201,14 @@ def run_trial(cfg: Config, seed: int) -> dict:
     domain = pl.load_domain(predicates=cell.predicates)
     t0 = world.time
     plan_cpu = []  # CPU s of each engine call (the engine is a child process)
+    plans = []
 
     def planner(d, s, g):
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         plan = pl.plan_from_store(d, s, g, cfg.engine, cfg.planning_timeout)
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         plan_cpu.append(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime)
+        plans.append(plan)
         return plan
 
     ex = pl.Executor(
@@ -211,7 +216,22 @@ def run_trial(cfg: Config, seed: int) -> dict:
         config=pl.ExecutorConfig(max_replans=cfg.max_replans, dt=cfg.tick),
         trees=_TREES, registry=skill_registry(), advance=lambda t: world.advance(t0 + t),
     )  # fmt: skip
-    result = ex.run()
+    if cfg.cpu_limit_s > 0:
+        world.hooks.append(_cpu_limit_hook(cpu0, cfg.cpu_limit_s))
+    prof = None
+    if cfg.profile:
+        import cProfile
+
+        prof = cProfile.Profile(time.process_time)
+        prof.enable()
+    try:
+        result = ex.run()
+    except CpuLimit as e:  # the executor's state at the stop: a failed trial
+        result = pl.ExecutionResult(False, ex.time, dataclasses.replace(ex.counters), (), (),
+                                    tuple(plans), str(e))  # fmt: skip
+    finally:
+        if prof is not None:
+            prof.disable()
     plugged = {f"conn{i}": f"module_port{i}" for i in range(n)}
     output = module_output(world, binding, plugged)
     skill_failures = [(t, who, what) for t, who, what in world.log if what.startswith("FAILURE")]
@@ -239,7 +259,34 @@ def run_trial(cfg: Config, seed: int) -> dict:
         "plan": result.plans[0].popf() if result.plans else "",
         "arm_contacts": sum(1 for r in world.bench.runs if r[0].endswith("-arm") and r[2]),
         "failures": [f"{f.time:8.2f} {f.reason}" for f in result.failures],
+        "profile": _profile_text(prof) if prof is not None else "",
     }
+
+
+class CpuLimit(RuntimeError):
+    """A trial ran past ``Config.cpu_limit_s``."""
+
+
+def _cpu_limit_hook(cpu0: float, limit: float):
+    """World hook: raises ``CpuLimit`` (with the simulated time) once the process has used
+    ``limit`` CPU s since ``cpu0``."""
+
+    def hook(world):
+        if time.process_time() - cpu0 > limit:
+            raise CpuLimit(f"stopped at the CPU limit ({limit:.0f} s) at t={world.time:.2f} s")
+
+    return hook
+
+
+def _profile_text(prof, n: int = 40) -> str:
+    import io
+    import pstats
+
+    buf = io.StringIO()
+    st = pstats.Stats(prof, stream=buf)
+    st.sort_stats("cumulative").print_stats(n)
+    st.sort_stats("tottime").print_stats(n)
+    return buf.getvalue()
 
 
 class _Shared:
@@ -295,6 +342,9 @@ def run(cfg: Config, out: RunDir) -> dict:
         + "\n"  # fmt: skip
     )
     (out.path / "plan.txt").write_text(rows[0]["plan"] + "\n" if rows else "")
+    for r in rows:
+        if r["profile"]:
+            (out.path / f"profile_{r['seed']}.txt").write_text(r["profile"])
     ok = [r["success"] and r["valid_output"] for r in rows]
     return {
         "trials": len(rows),
