@@ -79,8 +79,12 @@ def main(argv=None) -> dict:
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=40, help="first n of the sample")
-    ap.add_argument("--ipopt", nargs="*", default=[], help="extra IPOPT options name=value")
-    ap.add_argument("--set", nargs="*", default=[], help="OWSConfig fields name=value")
+    ap.add_argument(
+        "--ipopt", nargs="*", default=[], action="extend", help="extra IPOPT options name=value"
+    )
+    ap.add_argument(
+        "--set", nargs="*", default=[], action="extend", help="OWSConfig fields name=value"
+    )
     ap.add_argument("--rows", type=int, nargs="*", help="these solving-order positions instead")
     ap.add_argument(
         "--ref",

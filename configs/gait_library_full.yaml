@@ -9,6 +9,10 @@
 # Hessian/Jacobian blocks, the dynamics ones as gcc -O1 C cached in ~/.cache/bttamp/casadi,
 # ~4 CPU min once per machine): the 20-candidate sample 2.92 CPU s per candidate with
 # swing_apex on, 3.12 off (load 7; 4.52 before), so ~15-20 min on 2 idle cores, not 10.
+# Session 4 full run (results/gait_library/full_s4, configs/gait_library_full_s4.yaml): 14 min
+# 42 s wall, 2.00 CPU s per candidate; 562/668 passed the re-check (103 failures: stance-foot
+# drift between knots). Session 5 defaults: stance_hold midpoints (stance-foot position rows at
+# every stage point, no drift) and IPOPT max_soc 0 (OWSConfig; numbers in bttamp/trajopt/_ows.py).
 experiment: gait_library
 run: full
 crossed_limit: -1

@@ -70,7 +70,8 @@ class Config(ExperimentConfig):
     swing_apex: bool = True
     # OWSConfig.stance_hold: how the stance foot is held between the knots ("knots" reproduces
     # and resumes the sweeps solved before session 5)
-    stance_hold: str = "knots"
+    stance_hold: str = "midpoints"
+    max_soc: int = 0  # OWSConfig.max_soc (IPOPT second-order corrections; 4 before session 5)
     warm_start: bool = False  # warm-start from neighbours (measured slower than cold)
     cold_retry: bool = True  # retry a failed warm start cold
     order: bool = True  # chain candidates by boundary-parameter distance
@@ -82,10 +83,16 @@ class Config(ExperimentConfig):
     dense: int = 40  # re-check points per collocation interval (self-collision)
     check_tol: float = 1e-3  # re-check tolerance (issue: constraints to 1e-3)
     progress: bool = True
-    # second refinement stage (bttamp.trajopt._tracking): track every re-checked primitive
-    # with the walking controller in batched MJX; untracked transitions leave the table
+    # second refinement stage (bttamp.trajopt._tracking): track every re-checked primitive;
+    # untracked transitions leave the table
     track_inputs: bool = True  # write track_inputs.npz (full-model start states, targets)
-    track: bool = False  # run the MJX tracking here (CPU: minutes of compile; GPU: see docs)
+    track: bool = False  # run the tracking here (see track_controller)
+    # "primitive": track_direct, the primitive-tracking controller over both domains
+    # (bttamp.control._primitive) on a C MuJoCo plant (track_plant "c", CPU: ~1 min per 28)
+    # or MJX ("mjx"); "walking": track_primitives, the ALIP walking controller in MJX
+    track_controller: str = "primitive"
+    track_plant: str = "c"
+    track_primitive: dict = {}  # PrimitiveConfig overrides for "primitive" (lists: tuples)
     track_results: str = ""  # or merge a track_results.npz of benchmarks/trajopt_track.py
     track_law: str = "pd"  # walking controller law of the in-process tracking
     track_batch: int = 0  # primitives per vmapped MJX call (0: all)
@@ -122,7 +129,8 @@ def ows_config(cfg: Config):
     return OWSConfig(n_intervals=cfg.n_intervals, collision_substeps=cfg.collision_substeps,
                      termination=cfg.termination, max_iter=cfg.max_iter,
                      stall_iter=cfg.stall_iter, stall_viol=cfg.stall_viol,
-                     swing_apex=cfg.swing_apex, stance_hold=cfg.stance_hold)  # fmt: skip
+                     swing_apex=cfg.swing_apex, stance_hold=cfg.stance_hold,
+                     max_soc=cfg.max_soc)  # fmt: skip
 
 
 def run(cfg: Config, out: RunDir) -> dict:
@@ -238,7 +246,12 @@ def _track_stage(cfg: Config, lib, keep: np.ndarray, out: RunDir):
         return None, metrics
     from bttamp.sim.cassie import CassieEnv
     from bttamp.trajopt import cassie_to_model
-    from bttamp.trajopt._tracking import track_primitives, track_verdict, tracking_inputs
+    from bttamp.trajopt._tracking import (
+        track_direct,
+        track_primitives,
+        track_verdict,
+        tracking_inputs,
+    )
 
     env = CassieEnv()
     joints = tuple(cassie_to_model().tree.joint_names)
@@ -259,12 +272,21 @@ def _track_stage(cfg: Config, lib, keep: np.ndarray, out: RunDir):
             )
         metrics["track_source"] = str(cfg.track_results)
     elif cfg.track:
-        from bttamp.control import WalkingConfig
+        from bttamp.control import PrimitiveConfig, WalkingConfig
 
         t0 = time.perf_counter()
-        end = track_primitives(inputs, env=env, walking=WalkingConfig.for_law(cfg.track_law),
-                               batch=cfg.track_batch, start_phase=cfg.track_start_phase,
-                               hip_offset=cfg.track_hip_offset)  # fmt: skip
+        if cfg.track_controller == "primitive":
+            pc = PrimitiveConfig(**{k: tuple(v) if isinstance(v, list) else v
+                                    for k, v in cfg.track_primitive.items()})  # fmt: skip
+            end = track_direct(inputs, env=env, config=pc, plant=cfg.track_plant,
+                               batch=cfg.track_batch)  # fmt: skip
+        elif cfg.track_controller == "walking":
+            end = track_primitives(inputs, env=env, walking=WalkingConfig.for_law(cfg.track_law),
+                                   batch=cfg.track_batch, start_phase=cfg.track_start_phase,
+                                   hip_offset=cfg.track_hip_offset)  # fmt: skip
+        else:
+            raise ValueError(f"gait_library.track_controller: expected 'primitive' or 'walking', "
+                             f"got {cfg.track_controller!r}")  # fmt: skip
         v = track_verdict(end, inputs)
         rows, ok, reason = inputs["row"], v["tracked"], v["reason"]
         np.savez(out.path / "track_results.npz", row=rows, **v)

@@ -205,12 +205,13 @@ class OWSConfig:
     print_level: int = 0  # IPOPT verbosity (0: quiet)
     linear_solver: str = "mumps"
     knot_position_constraints: bool = True  # stance foot and rods also at every knot
-    # how the stance foot is held between the knots (besides the acceleration rows at every
-    # stage point): "knots", position rows at the knots only (sessions 1-4: the
-    # Hermite-Simpson midpoints drifted up to 11.6 mm); "midpoints", position rows at the
-    # midpoints too (every stage point); "velocity", velocity rows J_c v = 0 at every stage
-    # point (module docstring, session 5)
-    stance_hold: str = "knots"
+    # how the stance foot is held between the knots: "knots", position rows at the knots and
+    # acceleration rows at every stage point (sessions 1-4: the Hermite-Simpson midpoints
+    # drifted up to 11.6 mm); "midpoints", position rows at every stage point and acceleration
+    # rows at the knots only (position and acceleration rows at a midpoint both are redundant
+    # for a cubic foot path: with both, the sample's solves stalled); "midpoints+rods", the
+    # achilles rods the same way (module docstring, session 5)
+    stance_hold: str = "midpoints"
     expand: bool = True  # expand the NLP to SX (3.6x faster IPOPT, 2.4x slower build)
     mu_init: float = 0.1  # IPOPT mu_init of cold starts (IPOPT's default)
     # cold guess: torques/forces by least squares on the dynamics rows (measured: 307 IPOPT
@@ -218,6 +219,9 @@ class OWSConfig:
     guess_forces: bool = False
     warm_mu_init: float = 1e-3  # IPOPT mu_init of warm-started solves (cold: IPOPT's 0.1)
     ipopt_extra: tuple[tuple[str, object], ...] = ()  # further IPOPT options (name, value)
+    # IPOPT max_soc, second-order corrections per rejected trial step (IPOPT's default 4;
+    # 0 measured cheaper at the same verdicts, module docstring, session 5)
+    max_soc: int = 0
     # constraint groups (name prefixes, e.g. "dynamics") whose curvature IPOPT's Lagrangian
     # Hessian leaves out (NLPBuilder.lagrangian_hessian; () is the exact Hessian): the rows and
     # their Jacobian stay exact, only the Newton steps change (module docstring, session 4)
@@ -275,8 +279,8 @@ class OWSConfig:
 _SWING_APEX_FIELDS = ("swing_apex", "swing_apex_height", "swing_apex_box")
 # fields added after sweeps were solved, at the value that reproduces those sweeps' NLP: left
 # out of the repr (the sweep fingerprint) at that value, so the old folders keep resuming
-_OLD_DEFAULTS = {"stance_hold": "knots"}
-STANCE_HOLDS = ("knots", "midpoints", "velocity")
+_OLD_DEFAULTS = {"stance_hold": "knots", "max_soc": 4}
+STANCE_HOLDS = ("knots", "midpoints", "midpoints+rods")
 
 
 class Keyframe(NamedTuple):
@@ -423,10 +427,14 @@ class OWSProblem:
         res = fns.dynamics[stance].map(P)(Q, V, A, u, mg * LC, 100.0 * LL)
         k = len(tab.tau) - 1
         bound = np.zeros(res.shape, float)  # (nv + N_CONTACT + N_LOOP, P), all equalities
-        if c.stance_hold == "midpoints" and k > 1:
+        mid = c.stance_hold.startswith("midpoints") and k > 1
+        inner = [i for i in range(P) if i % k]  # the stage points between the knots
+        if mid:
             # position rows replace the stance-foot acceleration rows at the midpoints (both
             # would be redundant in the limit of a cubic foot path): rows left unbounded
-            bound[fns.nv : fns.nv + N_CONTACT, [i for i in range(P) if i % k]] = np.inf
+            bound[fns.nv : fns.nv + N_CONTACT, inner] = np.inf
+        if mid and c.stance_hold == "midpoints+rods":  # the same for the achilles rods
+            bound[fns.nv + N_CONTACT :, inner] = np.inf
         nlp.constrain(f"dynamics{j}", res, -bound.ravel(order="F"), bound.ravel(order="F"))
         h = T / N
         X, F = ca.vertcat(Q, V).T, ca.vertcat(V, A).T
@@ -436,15 +444,13 @@ class OWSProblem:
             target = ca.repmat(self._foot_target(centre), 1, N)
             nlp.constrain(f"stance_pos_knots{j}", fns.contact_pos[stance].map(N)(Qk) - target)
             nlp.constrain(f"loop_pos_knots{j}", fns.loop_pos.map(N)(Qk))
-        if c.stance_hold == "midpoints" and k > 1:  # the stage points between the knots
-            inner = [i for i in range(P) if i % k]
+        if mid:
             Qm = Q[:, inner]
             target = ca.repmat(self._foot_target(centre), 1, len(inner))
             nlp.constrain(f"stance_pos_mid{j}", fns.contact_pos[stance].map(len(inner))(Qm)
                           - target)  # fmt: skip
-        elif c.stance_hold == "velocity":  # J_c v = 0 at every stage point but the first
-            nlp.constrain(f"stance_vel_stages{j}",
-                          fns.contact_vel[stance].map(P - 1)(Q[:, 1:], V[:, 1:]))  # fmt: skip
+        if mid and c.stance_hold == "midpoints+rods":
+            nlp.constrain(f"loop_pos_mid{j}", fns.loop_pos.map(len(inner))(Q[:, inner]))
         self._friction(nlp, f"friction{j}", LC)
         feet = fns.feet.map(P)(Q)  # (3, 4 P): toe, heel of left, then right
         sw = 2 * LEGS.index(_other(stance))
@@ -582,6 +588,7 @@ class OWSProblem:
             "ipopt.linear_solver": c.linear_solver,
             "ipopt.mu_strategy": "adaptive",
             "ipopt.mu_init": c.mu_init,
+            "ipopt.max_soc": c.max_soc,
             "print_time": False,
             "ipopt.sb": "yes",
         }
@@ -771,7 +778,7 @@ class OWSProblem:
             w = np.ones(fns.nq)
             w[:3] = 0.0
             cost = ca.sumsqr(ca.DM(w) * (q - qh))
-            opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
+            opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "expand": True}
             solver = ca.nlpsol(
                 "ik", "ipopt", {"x": q, "p": p, "f": cost, "g": ca.vertcat(*g)}, opts
             )

@@ -139,3 +139,28 @@ def test_feasible_termination_sets_the_acceptable_test():
     assert "ipopt.acceptable_obj_change_tol" not in options(OWSConfig())
     with pytest.raises(ValueError, match="OWSConfig.termination"):
         OWSConfig(termination="fast")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_stance_foot_holds_at_the_midpoints(problem, solved):
+    """``stance_hold="midpoints"`` (the default): position rows hold the stance foot at every
+    stage point, its acceleration rows only at the knots; the MuJoCo re-check then finds the
+    stance toe/heel within the solver's constraint tolerance at the Hermite-Simpson midpoints
+    too (with position rows at the knots alone they drifted 0.6 mm on this transition and up to
+    11.6 mm in the session-4 library)."""
+    from bttamp.trajopt._cassie_functions import N_CONTACT, N_LOOP
+
+    sol, check = solved
+    c, f = problem.config, problem.fns
+    assert c.stance_hold == "midpoints"
+    assert check["stance_drift"] <= 2 * c.constr_viol_tol, check  # m, every stage point
+    nlp, built, _ = problem._graph(NOMINAL.stance)
+    offset = nlp._group_offsets((), "test")
+    i0, n = offset["dynamics0"]
+    rows = f.nv + N_CONTACT + N_LOOP  # dynamics, stance-foot and rod acceleration rows
+    lb = built["lbg"][i0 : i0 + n].reshape(-1, rows)  # (stage points, rows)
+    acc = lb[:, f.nv : f.nv + N_CONTACT]
+    assert np.all(acc[::2] == 0.0) and np.all(np.isneginf(acc[1::2]))  # knots / midpoints
+    assert np.all(lb[:, : f.nv] == 0.0) and np.all(lb[:, f.nv + N_CONTACT :] == 0.0)
+    assert offset["stance_pos_mid0"][1] == N_CONTACT * c.n_intervals

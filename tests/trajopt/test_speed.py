@@ -148,13 +148,14 @@ def test_hessian_settings_keep_old_sweep_fingerprints():
     names = [f.name for f in dataclasses.fields(base)]
     old = [n for n in names if n not in ("stage_hessian", "hessian_skip")]
     old = [n for n in old if not n.startswith("swing_apex")]  # left out when off
-    old = [n for n in old if n != "stance_hold"]  # session 5, left out at "knots"
-    base = dataclasses.replace(base, stance_hold="knots")
+    old = [n for n in old if n not in ("stance_hold", "max_soc")]  # session 5, left out at
+    base = dataclasses.replace(base, stance_hold="knots", max_soc=4)  # their old values
     expected = "OWSConfig(" + ", ".join(f"{n}={getattr(base, n)!r}" for n in old) + ")"
     for mode in ("graph", "blocks", "compiled"):
         assert _config_key(dataclasses.replace(base, stage_hessian=mode)) == expected
     assert _config_key(dataclasses.replace(base, hessian_skip=("dynamics",))) != expected
     assert _config_key(dataclasses.replace(base, stance_hold="midpoints")) != expected
+    assert _config_key(dataclasses.replace(base, max_soc=0)) != expected
 
 
 def test_initial_guess_poses_are_memoised(ows_problem, nominal, nominal_solved):
