@@ -316,20 +316,8 @@ def _trees():
 _TREES = _trees()
 
 
-def run(cfg: Config, out: RunDir) -> dict:
-    _check(cfg)
-    rows = []
-    for i in range(cfg.trials):
-        row = run_trial(cfg, cfg.seed + i)
-        rows.append(row)
-        ok = "ok" if row["success"] and row["valid_output"] else "FAILED"
-        print(f"trial {i}: {ok}  behaviors {row['behaviors']} actions {row['actions']} "
-              f"replans {row['replans']} plan {row['plan_time_s']:.3f} s "
-              f"sim {row['sim_time_s']:.1f} s cpu {row['cpu_s']:.1f} s  {row['message']}")  # fmt: skip
-        for line in row["failures"]:
-            print("    replan after:", line)
-        for line in row["log"]:
-            print("   ", line)
+def _save(rows: list, out: RunDir) -> None:
+    """Writes the trials so far (a long run that is stopped keeps its finished trials)."""
     cols = ("seed", "success", "valid_output", "behaviors", "actions", "replans", "plan_time_s",
             "plan_cpu_s", "planning_time_total_s", "plan_actions", "sim_time_s", "cpu_s", "skill_failures",
             "executor_failures", "arm_contacts")  # fmt: skip
@@ -345,6 +333,24 @@ def run(cfg: Config, out: RunDir) -> dict:
     for r in rows:
         if r["profile"]:
             (out.path / f"profile_{r['seed']}.txt").write_text(r["profile"])
+
+
+def run(cfg: Config, out: RunDir) -> dict:
+    _check(cfg)
+    rows = []
+    for i in range(cfg.trials):
+        row = run_trial(cfg, cfg.seed + i)
+        rows.append(row)
+        ok = "ok" if row["success"] and row["valid_output"] else "FAILED"
+        print(f"trial {i}: {ok}  behaviors {row['behaviors']} actions {row['actions']} "
+              f"replans {row['replans']} plan {row['plan_time_s']:.3f} s (engine CPU "
+              f"{row['plan_cpu_s']:.3f} s) sim {row['sim_time_s']:.1f} s cpu "
+              f"{row['cpu_s']:.1f} s  {row['message']}", flush=True)  # fmt: skip
+        for line in row["failures"]:
+            print("    replan after:", line)
+        for line in row["log"]:
+            print("   ", line, flush=True)
+        _save(rows, out)
     ok = [r["success"] and r["valid_output"] for r in rows]
     return {
         "trials": len(rows),
