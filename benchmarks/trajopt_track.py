@@ -69,6 +69,68 @@ def _tracking():
     return mod
 
 
+def _regenerate(lib_dir: str, dst: str) -> None:
+    """Host only (imports bttamp.trajopt, casadi): rewrites ``lib_dir``'s track_inputs.npz with
+    the stage points (``ref_`` keys) that ``--direct`` needs, same rows, into ``dst``."""
+    from bttamp.sim.cassie_model import build_model
+    from bttamp.trajopt import cassie_to_model, load_library
+
+    tr = _tracking()
+    lib = load_library(pathlib.Path(lib_dir) / "gait_library.npz")
+    with np.load(pathlib.Path(lib_dir) / "track_inputs.npz") as z:
+        rows = z["row"]
+    keep = np.zeros(len(lib.feasible), bool)
+    keep[rows] = True
+    joints = tuple(cassie_to_model().tree.joint_names)
+    inputs = tr.tracking_inputs(lib, keep, build_model(), joints)
+    pathlib.Path(dst).parent.mkdir(parents=True, exist_ok=True)
+    np.savez(dst, **inputs)
+    print(f"wrote {dst}: {len(rows)} primitives with stage points")
+
+
+def _direct(a, inputs: dict, out: pathlib.Path) -> dict:
+    """``--direct``: the primitive-tracking controller, one run per ``--variants`` entry."""
+    import jax
+
+    from bttamp.control import PrimitiveConfig
+
+    tr = _tracking()
+    variants = json.loads(a.variants)
+    metrics = {"primitives": len(inputs["row"]), "plant": a.plant, "by_variant": {}}
+    for j, (name, overrides) in enumerate(variants.items()):
+        cfg = PrimitiveConfig(**{k: tuple(v) if isinstance(v, list) else v
+                                 for k, v in overrides.items()})  # fmt: skip
+        t0, c0 = time.perf_counter(), time.process_time()
+        end = tr.track_direct(inputs, config=cfg, plant=a.plant, batch=a.batch)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        v = tr.track_verdict(end, inputs)
+        np.savez(out / f"track_direct_{name}.npz", row=inputs["row"], **v,
+                 **{f"end_{key}": val for key, val in end.items()})  # fmt: skip
+        if j == 0:  # the first variant is the result that the experiment merges
+            np.savez(out / "track_results.npz", row=inputs["row"], **v)
+        med = lambda x: np.nanmedian(np.abs(x), axis=0).tolist()  # noqa: E731
+        tol = [(v["pos_err"], (0.04, 0.02)), (v["vel_err"], (0.1, 0.12))]
+        metrics["by_variant"][name] = {
+            "config": overrides, "tracked": int(v["tracked"].sum()),
+            "failed_by_reason": {r: int((v["reason"] == r).sum())
+                                 for r in np.unique(v["reason"]) if r},
+            "foot_err_median_m": float(np.nanmedian(v["foot_err"])),
+            "pos_err_abs_median_m": med(v["pos_err"]), "vel_err_abs_median_mps": med(v["vel_err"]),
+            "pos_err_median_m": np.nanmedian(v["pos_err"], 0).tolist(),
+            "vel_err_median_mps": np.nanmedian(v["vel_err"], 0).tolist(),
+            "inside_cell_pos_vel_xy": [int((np.abs(e[:, i]) <= t[i]).sum())
+                                       for e, t in tol for i in (0, 1)],
+            "td_time_err_median_s": float(np.nanmedian(end["td_time"] - inputs["durations"][:, 0])),
+            "td_com_vel_err_median_mps": np.nanmedian(
+                end["td_com_vel"][:, :2] - inputs["td_com_vel"][:, :2], axis=0).tolist(),
+            "fell": int(end["fallen"].sum()), "wall_s": wall, "cpu_s": cpu,
+        }  # fmt: skip
+        print(name, json.dumps(metrics["by_variant"][name]), flush=True)
+    metrics.update(device=str(jax.devices()[0]), inputs=str(a.inputs))
+    (out / "track_direct_metrics.json").write_text(json.dumps(metrics, indent=1))
+    return metrics
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--inputs", default="results/gait_library/full_s3/track_inputs.npz")
@@ -93,7 +155,19 @@ def main(argv=None) -> dict:
     )
     ap.add_argument("--gait-height", action="store_true",
                     help="keep WalkingConfig's hip/CoM heights (default: the primitive's)")  # fmt: skip
+    ap.add_argument("--direct", action="store_true",
+                    help="the primitive-tracking controller (track_direct) instead of the "
+                    "walking controller")  # fmt: skip
+    ap.add_argument("--plant", default="mjx", choices=("c", "mjx"), help="--direct: physics")
+    ap.add_argument("--variants", default='{"default": {}}',
+                    help="--direct: JSON {name: PrimitiveConfig overrides}, one run each")  # fmt: skip
+    ap.add_argument("--regen", default="",
+                    help="host: a gait_library run folder; write --inputs from its library "
+                    "and track_inputs.npz rows with the stage points, then exit")  # fmt: skip
     a = ap.parse_args(argv)
+    if a.regen:
+        _regenerate(a.regen, a.inputs)
+        return {}
     import jax
 
     tr = _tracking()
@@ -103,6 +177,10 @@ def main(argv=None) -> dict:
         inputs = {k: z[k] for k in z.files}
     if a.n:
         inputs = {k: v[: a.n] for k, v in inputs.items()}
+    out = pathlib.Path(os.environ.get("OUT") or ROOT / "results" / "gait_library_track")
+    out.mkdir(parents=True, exist_ok=True)
+    if a.direct:
+        return _direct(a, inputs, out)
     k = len(inputs["row"])
     variants = [(ph, dh) for ph in a.start_phase for dh in a.hip_offset]
     tiled = {key: np.concatenate([val] * len(variants)) for key, val in inputs.items()}
@@ -113,8 +191,6 @@ def main(argv=None) -> dict:
                               match_height=not a.gait_height, start_phase=s0,
                               hip_offset=dh)  # fmt: skip
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    out = pathlib.Path(os.environ.get("OUT") or ROOT / "results" / "gait_library_track")
-    out.mkdir(parents=True, exist_ok=True)
     np.savez(out / "track_variants.npz", start_phase=s0, hip_offset=dh, row=tiled["row"],
              **{f"end_{key}": val for key, val in end.items()})  # fmt: skip
     metrics = {"primitives": k, "variants": variants, "by_variant": {}}

@@ -98,6 +98,18 @@ class PrimitiveConfig:
     # of FROST-style gaits, gamma_d(tau): the time at which the primitive's CoM was as far
     # past the stance foot as the robot's is now, its rate scaled by vx / vx_primitive)
     clock: Literal["time", "com"] = "time"
+    # Not in the primitive: the swing (trailing) leg's desired length is shortened by up to
+    # liftoff m early in domain 1 (a sin^2 bump over the first liftoff_phase of T_1). The TO
+    # lifts the trailing foot at the touch-down; the robot's loaded springs keep it on the
+    # ground, pushing forward (measured, C plant: 100-180 N for ~30 ms, then scuffing).
+    liftoff: float = 0.0
+    liftoff_phase: float = 0.4
+    # Not in the thesis (its stance foot is passive): CoM-velocity feedback through the stance
+    # ankle, tau_foot = ankle_gain (vx - vx_primitive(t)) about the foot joint's axis signed so
+    # that a positive gain brakes a CoM that is too fast (CoP toward the toe), N m per m/s,
+    # clipped to +-ankle_limit N m (the capsule foot's line contact holds ~ m g 0.08 m).
+    ankle_gain: float = 0.0
+    ankle_limit: float = 20.0
     touchdown_phase: float = 0.55  # earliest fraction of T_0 at which contact switches domain
     max_phase: float = 1.25  # domain 0 ends here (fraction of T_0) even without contact
     contact_height: float = 0.004  # lowest foot-capsule point below this is contact, m
@@ -255,6 +267,7 @@ def make_primitive_controller(
     lo, hi = jnp.asarray(idx.ctrl_range[:, 0]), jnp.asarray(idx.ctrl_range[:, 1])
     body_mass = jnp.asarray(model.body_mass)
     foot_act = jnp.asarray(idx.motor_act[:, 4])
+    foot_jnt = jnp.asarray(model.dof_jntid[idx.motor_dof[:, 4]])
     need_red = cfg.feedforward == "gravity" or cfg.accel_feedforward != 0.0
 
     def init(ref: PrimitiveReference) -> PrimitiveState:
@@ -287,9 +300,19 @@ def make_primitive_controller(
         st = state.stance
         perm = perms[st]
         if cfg.clock == "com":  # phase variable: CoM past the stance foot, world x
+            t_ref, _ = com_clock(ref, state.domain, kin.com[0] - kin.foot_pos[st, 0],
+                                 kin.com_vel[0])  # fmt: skip
             y_d, dy_d, ddy_d, u_ff = reference_at_com(ref, state.domain, kin, st)
         else:
+            t_ref = state.t_dom
             y_d, dy_d, ddy_d, u_ff = reference_at(ref, state.domain, state.t_dom)
+        if cfg.liftoff:  # trailing-leg lift-off bump, domain 1 only (slot 7: swing leg length)
+            T1 = ref.t[1, -1] * cfg.liftoff_phase
+            w = jnp.pi / T1
+            ph = jnp.clip(state.t_dom * w, 0.0, jnp.pi) * (state.domain == 1)
+            bump = cfg.liftoff * jnp.sin(ph) ** 2
+            dbump = cfg.liftoff * w * jnp.sin(2 * ph) * (ph < jnp.pi) * (ph > 0)
+            y_d, dy_d = y_d.at[7].add(-bump), dy_d.at[7].add(-dbump)
         out = virtual_outputs(idx, kin, data.qpos, st, jnp.zeros(()))
         y = out.y
         if cfg.springs == "none":  # motor side: springs relaxed (the TO's rigid leg, sagging)
@@ -314,8 +337,15 @@ def make_primitive_controller(
         if cfg.feedforward == "primitive":
             tau = tau + u_ff[acts]
         raw = jnp.zeros(model.nu).at[acts].set(tau / gear[acts])
+        a_st = foot_act[st]
         if cfg.stance_foot_ff:  # the primitive's stance-ankle torque (the TO foot is flat)
-            raw = raw.at[foot_act[st]].set(u_ff[foot_act[st]] / gear[foot_act[st]])
+            raw = raw.at[a_st].set(u_ff[a_st] / gear[a_st])
+        if cfg.ankle_gain:  # CoM-velocity feedback through the stance ankle (not in the thesis)
+            vx_ref = jnp.interp(t_ref, ref.t[state.domain], ref.vx[state.domain])
+            sign = jnp.sign(data.xaxis[foot_jnt[st], 1])  # + about +y: toe down, CoP forward
+            tau_a = jnp.clip(cfg.ankle_gain * (kin.com_vel[0] - vx_ref) * sign,
+                             -cfg.ankle_limit, cfg.ankle_limit)  # fmt: skip
+            raw = raw.at[a_st].add(tau_a / gear[a_st])
         ctrl = jnp.clip(raw, lo, hi)
         new = state._replace(
             time=state.time + dt, t_dom=state.t_dom + dt,

@@ -704,7 +704,7 @@ def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
     end_tick = np.round(T.sum(axis=1) / env.dt).astype(int)
     lo, hi = m.actuator_ctrlrange.T
     trace = {key: [] for key in ("com", "com_vel", "domain", "t_dom", "y", "y_des", "grf")}
-    feet = [np.flatnonzero(m.geom_bodyid == bf) for bf in ctl.indices.foot_body]
+    foot_geoms = [np.flatnonzero(m.geom_bodyid == bf) for bf in ctl.indices.foot_body]
     for t in range(n_ticks):
         qpos = jnp.asarray(np.stack([d.qpos for d in ds]), jnp.float32)
         qvel = jnp.asarray(np.stack([d.qvel for d in ds]), jnp.float32)
@@ -737,7 +737,7 @@ def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
                 ("y_des", cs.outputs_des),
             ):
                 trace[key].append(np.asarray(v))  # fmt: skip
-            trace["grf"].append(np.stack([_foot_forces(m, d, feet) for d in ds]))
+            trace["grf"].append(np.stack([_foot_forces(m, d, foot_geoms) for d in ds]))
         taken_t |= at_t | ((fallen | ~ok) & ~taken_t)
         if taken.all() and taken_t.all():
             break
