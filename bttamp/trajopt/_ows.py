@@ -23,6 +23,9 @@ rows alone (FROST's choice) the stance foot drifted 9 cm (3 intervals) and 3.8 c
 intervals) by the MuJoCo re-check, i.e. first order; with position rows at the knots it is
 0.6 mm at the midpoints (3 intervals). The rows are then not independent in the limit h -> 0
 (Posa, Kuindersma & Tedrake, ICRA 2016, add velocity corrections for that); IPOPT copes here.
+With ``stance_hold="midpoints"`` (the default since session 5) the stance foot has position
+rows at every stage point and acceleration rows at the knots only (its midpoint acceleration
+rows stay in the dynamics group, unbounded); the rods keep the knot scheme.
 
 The NLP is built once per stance leg with the keyframes and foot placement as parameters, so
 gait-library solves reuse it and can be warm-started from a neighbour's solution.
@@ -124,6 +127,44 @@ derivatives, and half of it is spent on the 3-4 hard candidates: 200+ ms per ite
 (candidates 29, 190: 8-13.5 s each) against 40-60 ms on the easy ones, which is where the
 next lever is (fewer factorisations per iteration or a better scaled NLP: inf_du reaches 1e9
 and IPOPT's Hessian regularisation 1e4 on easy candidates too).
+
+Session 5, the stance foot between knots and IPOPT settings (``benchmarks/trajopt_sample.py``,
+its session-5 sample: 40 candidates of the session-4 full run ``full_s4``, 16 that failed its
+MuJoCo re-check, 16 that passed, 8 stall stops; cold, compiled blocks, one BLAS thread, CPU s
+per candidate; CPU here, 2 cores shared, load 5-10). The session-4 rows (position at the knots,
+acceleration at every stage point) left the midpoints drifting: 103 of full_s4's 106 re-check
+failures, median 2.2 mm, max 11.6 mm, mostly at the widest crossed-leg steps (c_s 9-11); the
+sample reproduced its verdicts (40 of 40; 16 re-check passes) at 2.76 CPU s per candidate (32.2
+iterations, load 1-4.5; 2.35 rerun beside the final settings at load 9-10). Position rows at the
+midpoints *added* to the acceleration rows stalled every solve tried (the first 4 of the
+sample, 60 iterations each): for a cubic foot path, position at the three stage points and
+acceleration at two already determine it, so the rows are redundant and the multipliers
+diverge. Replacing the midpoints' acceleration rows by position rows (``stance_hold=
+"midpoints"``): drift 0.00 mm everywhere, 33 solver-feasible of 40 of which 32 pass the
+re-check (the one failure: a self-collision dip of 7.5 mm, toe-tarsus, between two of the
+between-knot points near the end apex), 3 of the 8 stall stops now feasible, 2 feasible ones
+stalled; 2.14 CPU s, 28.2 iterations (load 5-8). The rods the same way ("midpoints+rods"):
+29 feasible (2.04 CPU s), not kept. IPOPT options on top of "midpoints" (same sample, load
+8-9): ``max_soc`` 0 (no second-order corrections) 1.80 CPU s, 33 feasible, 32 pass (kept, the
+default); ``nlp_scaling_method`` none 1.97 (32 / 31); ``nlp_scaling_max_gradient`` 10 2.00
+(31 / 30); max_soc 0 with no scaling 1.84 (33 / 32); ``mu_strategy`` monotone (mu_init 0.1)
+stalled the first 7 (stopped there); ``guess_forces`` 14 feasible of the first 24 (22 without);
+``neg_curv_test_tol`` 1e-8 (the inertia-free curvature test) stalled 2 of 2 tried.
+``collision_substeps`` 5 instead of 3: all 33 feasible pass (no dip) but 2.54 CPU s (31.4
+iterations, load 9), not kept. The kinematic initial guess costs ~25 ms per candidate (7 ms per
+IK solve, the IK now expanded to SX; session 3's 0.35 s was the MX IK); what a candidate
+costs is IPOPT: Hessian ~16 ms and Jacobian ~5 ms per iteration (compiled), IPOPT + MUMPS
+~45 ms, several factorisations per iteration (IPOPT's inertia correction: lg(rg) > 0 on most
+iterations). Candidate 513 (a stall stop) took 13-16 CPU s (230 ms per iteration, restoration
+phases with inf_du 1e12-1e14) in some runs and ~3 s in others: such outliers, and borderline
+stalls that flip with the last bits of the guess (the session-4 settings rerun found 34
+feasible, not 32), make the sample's means noisy by ~10 %. Final defaults (midpoints, max_soc
+0) and the session-4 settings back to back (load 9-10): 2.00 against 2.35 CPU s per candidate
+(weighted by full_s4's class sizes 1.98 against 2.40), 27.6 against 29.1 iterations, 33 / 34
+feasible, 32 / 18 re-check passes; on the 32 candidates feasible both ways 21.4 against 24.7
+iterations, 73 against 81 ms per iteration, CPU 0.79x (sums; median 0.92x). Applied to
+full_s4's 2.00 CPU s per candidate on the idle machine: ~1.6-1.7, i.e. ~12 min wall for the
+735 on two workers, not the 10-minute target (1.4).
 """
 
 from __future__ import annotations
