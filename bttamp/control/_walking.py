@@ -213,6 +213,23 @@ class WalkingConfig:
 # lateral footstep error alternating in sign and doubling each step (1 -> 2 -> 6 -> 9 cm),
 # the pelvis yaw grows after it. W 0.12 with a 4 s ramp (instead of 2 s) fell at 7.2 s, with
 # freeze_phase 0.7 at 7.0 s; doubling the swing-roll gains did not help (4.1 s).
+# Session 5, C plant, 60 s (substeps 1, 2 s ramp, after 3 s; scripts/walk_passivity_cplant.py):
+# 0 / 0.5 / 1.0 / 1.5 m/s walked, speed error +0.0004 / +0.003 / +0.0035 / +0.0043 m/s,
+# footsteps median 0.03 / 0.04 / 0.51 / 1.53 cm (max 0.04 / 0.06 / 0.70 / 2.03), peak-to-valley
+# 0.12 / 0.097 / 0.095 / 0.12 m/s, knees saturated in 7.4 / 4.9 / 2.5 / 3.6 % of the ticks
+# (after touch-down); 1.75 m/s fell at 9.4 s, 1.9 at 3.7 s, 2.0 at 3.2 s. At 2.0 m/s it is not
+# the lateral loop (L_x at touch-down predicted within 3 % from mid-step) nor saturation (3x
+# motor limits: fell at 3.24 s, same trajectory): the first fault is the stance foot turning
+# on the floor (0.14 rad in the stance that starts at 2.0 s, <= 0.05 rad before; floor yaw
+# moment up to 41 N m, 24-29 at 1.0-1.5 m/s, following the swing foot's forward acceleration),
+# then the pelvis yaw (0.06 -> 0.22 -> 0.56 rad), the swing leg roll and the footstep. Tried at
+# 2.0 m/s, 6 s, none walked: stance hip-yaw bound 20 / 28 N m (fell 3.6 / 3.7 s); stance
+# hip-yaw row of Mbar qdd_r scaled 0 / 0.5 (3.4 / 3.1 s); stance hip-yaw kp 0 (3.7 s); swing
+# foot pitch gains 3x kp, 2.5x kd (3.3 s); quintic swing blend [0,0,0,1,1,1] (30 % lower peak
+# acceleration: 4.2 s; with W 0.12: 5.4 s, the feet then turning 0.5-0.9 rad per step; W 0.12
+# and yaw kp 0: 4.9 s); T 0.35 s (3.2 s; quintic 4.0 s, + W 0.14 4.5 s); T 0.3 s quintic
+# (4.0 s); plant with torsional friction 0.05 m (condim 4, diagnostic only): 3.4 s, the foot
+# still turned 0.18 rad in that stance.
 LAW_DEFAULTS: dict[str, dict] = {
     "pd": {},
     "passivity": {"step_period": 0.3, "max_step": 0.8},
