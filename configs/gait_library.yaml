@@ -9,7 +9,7 @@ n_intervals: 3
 collision_substeps: 3
 termination: feasible
 max_iter: 150
-stall_iter: 60
+stall_iter: 45
 stall_viol: 0.1
 warm_start: false
 workers: 0

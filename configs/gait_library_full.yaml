@@ -12,7 +12,10 @@
 # Session 4 full run (results/gait_library/full_s4, configs/gait_library_full_s4.yaml): 14 min
 # 42 s wall, 2.00 CPU s per candidate; 562/668 passed the re-check (103 failures: stance-foot
 # drift between knots). Session 5 defaults: stance_hold midpoints (stance-foot position rows at
-# every stage point, no drift) and IPOPT max_soc 0 (OWSConfig; numbers in bttamp/trajopt/_ows.py).
+# every stage point, no drift), IPOPT max_soc 0 (OWSConfig; numbers in bttamp/trajopt/_ows.py)
+# and stall_iter 45 (60 before; on the 40-candidate sample the same verdicts and iterations,
+# the stall stops 2.40 instead of 2.85 CPU s): ~1.6-1.7 CPU s per candidate expected on the idle
+# machine, ~12 min wall with two workers.
 experiment: gait_library
 run: full
 crossed_limit: -1
@@ -21,7 +24,7 @@ n_intervals: 3
 collision_substeps: 3
 termination: feasible
 max_iter: 150
-stall_iter: 60
+stall_iter: 45
 stall_viol: 0.1
 warm_start: false
 workers: 0

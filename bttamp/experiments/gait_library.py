@@ -63,7 +63,7 @@ class Config(ExperimentConfig):
     collision_substeps: int = 3  # eq. 3.7 points between stage points
     termination: str = "feasible"  # OWSConfig.termination: "feasible" or "optimal"
     max_iter: int = 150  # IPOPT iterations per attempt
-    stall_iter: int = 60  # give up after this many iterations if still infeasible (0: never)
+    stall_iter: int = 45  # give up after this many iterations if still infeasible (0: never)
     stall_viol: float = 0.1  # ... by more than this (constraint units: m, N m, ...)
     # OWSConfig.swing_apex: the swing foot mid-swing at both apexes (height, box around the
     # stance foot); false reproduces (and resumes) the sweeps solved before it existed
