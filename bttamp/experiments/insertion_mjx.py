@@ -416,7 +416,7 @@ def _run_mjx(cfg, out, policy, phase, trials, MjxBatch) -> dict:
     Returns the timing metrics (wall s: build, compile, rollout per category; chunks)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    w0, timing, futures = time.perf_counter(), {}, {}
+    w0, c0, timing, futures = time.perf_counter(), time.process_time(), {}, {}
     prog = (out.path / "mjx_progress.jsonl").open("a")
 
     def build(group):
@@ -457,9 +457,11 @@ def _run_mjx(cfg, out, policy, phase, trials, MjxBatch) -> dict:
                   f"{p['t_sim']:.2f} s simulated, {p['wall_s']:.2f} s wall ({p['total_s']:.1f} s)",
                   flush=True)  # fmt: skip
 
+        c1 = time.process_time()  # the process's (compiles still running in threads count)
         outs, _, wall, progress = batch.run(
             cfg.t_max, on_end=lambda i, o: emit(group[i], o), on_chunk=on_chunk, wall_max=left
         )
+        timing[f"mjx_rollout_cpu_s/{cat}"] = time.process_time() - c1
         timing[f"mjx_rollout_s/{cat}"] = wall
         timing[f"mjx_chunks/{cat}"] = len(progress)
         timing[f"mjx_unfinished/{cat}"] = sum(o is None for o in outs)
@@ -473,6 +475,7 @@ def _run_mjx(cfg, out, policy, phase, trials, MjxBatch) -> dict:
         ex.shutdown(wait=False, cancel_futures=True)
         prog.close()
     timing["mjx_wall_s"] = time.perf_counter() - w0
+    timing["mjx_cpu_s"] = time.process_time() - c0
     timing["mjx_compile_s"] = sum(v for k, v in timing.items() if "mjx_compile_s/" in k)
     timing["mjx_rollout_s"] = sum(v for k, v in timing.items() if "mjx_rollout_s/" in k)
     return timing
