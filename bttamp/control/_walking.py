@@ -229,7 +229,10 @@ class WalkingConfig:
 # acceleration: 4.2 s; with W 0.12: 5.4 s, the feet then turning 0.5-0.9 rad per step; W 0.12
 # and yaw kp 0: 4.9 s); T 0.35 s (3.2 s; quintic 4.0 s, + W 0.14 4.5 s); T 0.3 s quintic
 # (4.0 s); plant with torsional friction 0.05 m (condim 4, diagnostic only): 3.4 s, the foot
-# still turned 0.18 rad in that stance.
+# still turned 0.18 rad in that stance; speed integral off: 3.9 s; stance hip yaw passive
+# (bound 0): 2.6 s (with W 0.12 and the quintic: 3.1 s). The stance foot's yaw excursion in
+# mid-stance (it turns back by lift-off) grows with speed on the ramp: 0.10 / 0.17 / 0.24 /
+# 0.46 rad at 0.9 / 1.45 / 1.66 / 1.86 m/s, with the capsule centre moving < 1 cm.
 LAW_DEFAULTS: dict[str, dict] = {
     "pd": {},
     "passivity": {"step_period": 0.3, "max_step": 0.8},
