@@ -72,6 +72,7 @@ class Config(ExperimentConfig):
     # and resumes the sweeps solved before session 5)
     stance_hold: str = "midpoints"
     max_soc: int = 0  # OWSConfig.max_soc (IPOPT second-order corrections; 4 before session 5)
+    mumps_pivot_order: int = 0  # OWSConfig.mumps_pivot_order (0 AMD; 7 before session 5)
     warm_start: bool = False  # warm-start from neighbours (measured slower than cold)
     cold_retry: bool = True  # retry a failed warm start cold
     order: bool = True  # chain candidates by boundary-parameter distance
@@ -130,7 +131,7 @@ def ows_config(cfg: Config):
                      termination=cfg.termination, max_iter=cfg.max_iter,
                      stall_iter=cfg.stall_iter, stall_viol=cfg.stall_viol,
                      swing_apex=cfg.swing_apex, stance_hold=cfg.stance_hold,
-                     max_soc=cfg.max_soc)  # fmt: skip
+                     max_soc=cfg.max_soc, mumps_pivot_order=cfg.mumps_pivot_order)  # fmt: skip
 
 
 def run(cfg: Config, out: RunDir) -> dict:

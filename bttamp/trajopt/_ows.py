@@ -164,7 +164,12 @@ feasible, not 32), make the sample's means noisy by ~10 %. Final defaults (midpo
 feasible, 32 / 18 re-check passes; on the 32 candidates feasible both ways 21.4 against 24.7
 iterations, 73 against 81 ms per iteration, CPU 0.79x (sums; median 0.92x). Applied to
 full_s4's 2.00 CPU s per candidate on the idle machine: ~1.6-1.7, i.e. ~12 min wall for the
-735 on two workers, not the 10-minute target (1.4).
+735 on two workers, not the 10-minute target (1.4). Then (gait_library defaults, load 7-9):
+``stall_iter`` 45 instead of 60 kept every verdict and iteration count of the sample, the 7
+stall stops 2.40 instead of 2.85 CPU s (1.83 per candidate; with the midpoint rows 3 of 195
+feasible solves over 6 runs took 39-42 iterations, 1 took 63); MUMPS ordering
+(``mumps_pivot_order``): AMD (0) 1.70 CPU s, 66 against 73 ms per iteration, 32 / 31
+feasible / passed (one borderline flip), kept; METIS (5) 1.94, 75 ms, 31 / 30.
 """
 
 from __future__ import annotations
@@ -263,6 +268,9 @@ class OWSConfig:
     # IPOPT max_soc, second-order corrections per rejected trial step (IPOPT's default 4;
     # 0 measured cheaper at the same verdicts, module docstring, session 5)
     max_soc: int = 0
+    # IPOPT mumps_pivot_order (MUMPS ordering: 0 AMD, 5 METIS, 7 automatic, IPOPT's default);
+    # AMD measured 10 % cheaper per iteration than automatic, METIS dearer (session 5)
+    mumps_pivot_order: int = 0
     # constraint groups (name prefixes, e.g. "dynamics") whose curvature IPOPT's Lagrangian
     # Hessian leaves out (NLPBuilder.lagrangian_hessian; () is the exact Hessian): the rows and
     # their Jacobian stay exact, only the Newton steps change (module docstring, session 4)
@@ -320,7 +328,7 @@ class OWSConfig:
 _SWING_APEX_FIELDS = ("swing_apex", "swing_apex_height", "swing_apex_box")
 # fields added after sweeps were solved, at the value that reproduces those sweeps' NLP: left
 # out of the repr (the sweep fingerprint) at that value, so the old folders keep resuming
-_OLD_DEFAULTS = {"stance_hold": "knots", "max_soc": 4}
+_OLD_DEFAULTS = {"stance_hold": "knots", "max_soc": 4, "mumps_pivot_order": 7}
 STANCE_HOLDS = ("knots", "midpoints", "midpoints+rods")
 
 
@@ -630,6 +638,7 @@ class OWSProblem:
             "ipopt.mu_strategy": "adaptive",
             "ipopt.mu_init": c.mu_init,
             "ipopt.max_soc": c.max_soc,
+            "ipopt.mumps_pivot_order": c.mumps_pivot_order,
             "print_time": False,
             "ipopt.sb": "yes",
         }
