@@ -118,12 +118,14 @@ class WalkingConfig:
     # push toward the stance foot) by more than step_timing_tol, the step is shortened to the
     # latest touch-down whose footstep is in range (at least step_timing_min_left s from now):
     # the phase s keeps its value and runs faster (duration and t_step rescaled), so the swing
-    # curve is re-timed from "now", not jumped. Session 5, C plant, PD: on by default because
-    # it never fires in unpushed walking (0 ticks in 10 s at 0.4 / 0.5 / 0.6 m/s and 60 s at
-    # 0.5 / 1.5 m/s; with it off the 10 s walks have the same metrics to 4 digits); 0.3 m/s
-    # lateral pushes at a random phase and side, 0.5 m/s: 64 / 64 up with it, 41 / 64 without
-    # (configs/push_walking_cplant.yaml).
-    step_timing: bool = True
+    # curve is re-timed from "now", not jumped. Off by default: unpushed PD walking on the C
+    # plant (session 5) never fired it in 10 s at 0.4 / 0.5 / 0.6 m/s or 60 s at 0.5 / 1.5 m/s
+    # (2 s ramps; with it off the 10 s walks have the same metrics to 4 digits), but with the
+    # push sweeps' 1 s ramp to 1.0 m/s it fired 1-11 ticks before the push (the first
+    # 1.9-2.5 s) in 30 / 32 trials (2 / 32 at 0 m/s), so unpushed walking is not always
+    # unchanged. 0.3 m/s lateral pushes at a random phase and side, 0.5 m/s: 64 / 64 up with
+    # it, 41 / 64 without (configs/push_walking_cplant.yaml; the push configs turn it on).
+    step_timing: bool = False
     step_timing_min_left: float = 0.12  # s, shortest time left to touch-down it may choose
     step_timing_tol: float = 0.01  # m, lateral range violation that triggers it
     # Stance gains place each joint near 4 Hz with damping ratio ~0.8 on the diagonal of the
