@@ -10,6 +10,11 @@
 #     misses end 0.10-0.14 m/s off, drifting back against the push: the lateral speed integral).
 #   step_timing=false  (run=wp_off_v05, 238 s CPU): 41 / 64 up (52-75 %), 37 / 64 recovered;
 #     toward the stance foot 12 / 31 up (39 %), toward the swing foot 29 / 33.
+#   'speeds=[0.0,1.0]' n_phases=8 chunk_size=64 (run=wp_on_v00_v10, 226 s CPU; 32 per speed):
+#     0 m/s 32 / 32 up (89-100 %), 25 / 32 recovered; 1.0 m/s 31 / 32 up (84-99 %), 13 / 32
+#     recovered (the misses walk 1.09-1.14 m/s over the last 1 s); the one fall: toward the
+#     stance foot at controller phase 0.23 of step 7, 0.8 s after the push. At 1.0 m/s the
+#     adaptation also fired before the push (start-up) in 30 / 32 trials, at 0 m/s in 2 / 32.
 experiment: push_demo
 run: walking_cplant
 plant: c
