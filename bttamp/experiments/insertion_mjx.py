@@ -42,6 +42,23 @@ without the tick 0.7; one control period (scan of 5 physics steps, tick under ``
 BNC (26 geoms with capsules) and RJ45 (a tab body, nv 7) differ from the 14-box benches in
 static fields (geom types, body tree), which MJX specialises on.
 
+MJX against the host, measured (session 5, CPU here, 2 cores at load 7-11, niced; seed 0,
+the first 5 trials of a category = all five variants, t_max 35 s; runs
+``results/insertion_mjx/s5_cpu_5each`` (D-Sub + IEC + HDMI, one merged rollout of 15) and
+``s5_cpu_5each_rj45`` (RJ45, with the first merged in)): every trial inserted and removed on
+MJX, per-trial agreement with the C-MuJoCo host 20/20 (and with the host phases 20/20); the
+merged rollout ended at 9.74 s simulated (compile 291 s wall, rollout 1558 s wall), RJ45 at
+7.61 s (compile 268 s wall, rollout 443 s wall / 154 CPU s: 8 CPU ms per trial and physics
+step; the RJ45 process 250 CPU s in all). MJX search times on those trials (host beside them):
+D-Sub 2.84 / 3.23, 3.61 / 3.02, 5.19 / 5.19, 7.70 / 4.08, 1.15 / 1.16 s; IEC within 0.6 s,
+RJ45 within 0.5 s, HDMI within 0.2 s except two (+1.2, +2.1 s); the float32 MJX contacts move
+the located edges a little, and a chaotic trial can take another relocating pass (D-Sub 3:
++3.6 s). BNC not run on this CPU (its slowest trial needs 32 s simulated). The whole sweep on
+this CPU, extrapolated at 8 CPU ms per trial and step (every rollout runs until its slowest
+trial: ~7500 steps for the 150 merged, 16000 for BNC, ~4000 for RJ45), is ~1.7e4 CPU s: MJX on
+this CPU is ~20x the C-MuJoCo host plant (~3.1 CPU s per trial, 780 CPU s); the GPU run is
+``configs/insertion_mjx_gpu.yaml``.
+
 Measured (session 4, CPU here, 2 cores at load 20-31, niced; seed 0, the default config, host
 plants split over processes with ``host_categories`` and merged with ``cached_only`` +
 ``import_dirs``: ``results/insertion_mjx/s4_edge_seed0``): the JAX policy on the C-MuJoCo bench

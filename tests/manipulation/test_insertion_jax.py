@@ -7,7 +7,9 @@ the compiled JAX tick, vmapped over a batch of three different worlds (so vmap =
 alone; one compile for all scripted-world tests); the spiral against eq. 5.12-5.14; the jitted
 policy on the C-MuJoCo bench (a BNC inserted and removed, phase times beside the host phases');
 the JAX edge search replaying the host's commands on recorded bench observations; the
-visual-free benches (one MJX structure per category) against the full ones.
+visual-free benches (one MJX structure per category) against the full ones; the MJX rollout's
+chunk loop on a stand-in plant. Session 5, cold compile cache, CPU here at load 8: 37 CPU s
+(was 47: no eager per-op compiles, numpy casts).
 """
 
 from __future__ import annotations
