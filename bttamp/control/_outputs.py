@@ -119,6 +119,32 @@ def leg_polar(r: jax.Array, jr: jax.Array) -> tuple[jax.Array, jax.Array]:
     return y, jnp.stack([j_roll, j_pitch, j_len])
 
 
+def stance_leg_target(
+    r_xy: jax.Array, v_xy: jax.Array, hip_height: float
+) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Stance leg-length target that holds the hip ``hip_height`` above the stance foot
+    point, and its first and second time derivatives along the hip's motion.
+
+    ``L = sqrt(h^2 + |r|^2)`` with ``r`` the horizontal hip-minus-foot vector; with the foot
+    fixed and the hip moving at constant horizontal velocity ``v`` (the ALIP's near-constant
+    CoM speed; its acceleration is left out): ``dL = r.v / L``, ``ddL = (|v|^2 - dL^2) / L``.
+    Not in the thesis (its y_d of the stance leg length has no rate); used as the passivity
+    law's feed-forward (``WalkingConfig.passivity_stance_leg_ff``).
+
+    Args:
+      r_xy: (2,) horizontal hip point minus stance foot point, m.
+      v_xy: (2,) horizontal hip velocity (the foot is at rest), m/s.
+      hip_height: h, m.
+
+    Returns:
+      L (m), dL/dt (m/s), d^2L/dt^2 (m/s^2), each ().
+    """
+    length = jnp.sqrt(hip_height**2 + r_xy @ r_xy)
+    rate = (r_xy @ v_xy) / length
+    acc = (v_xy @ v_xy - rate**2) / length
+    return length, rate, acc
+
+
 def foot_pitch(axis: jax.Array, jacr: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Elevation (rad, + toe up) of a heel-to-toe axis and its (nv,) Jacobian."""
     rho = jnp.sqrt(axis[0] ** 2 + axis[1] ** 2)

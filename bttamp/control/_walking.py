@@ -51,7 +51,9 @@ from bttamp.control._indices import CassieIndices, cassie_indices
 from bttamp.control._kinematics import CassieKinematics, cassie_kinematics
 from bttamp.control._outputs import (
     controlled_actuators,
+    foot_pitch,
     leg_polar,
+    stance_leg_target,
     virtual_outputs,
     yaw_rotation,
 )
@@ -177,6 +179,21 @@ class WalkingConfig:
     # +-0.05 -> +-0.8 rad over 6 steps); on, 1.5 m/s walked (pelvis yaw peak-to-peak
     # 0.02 rad per step, footsteps 1.7 / 1.8 cm), 2.0 m/s fell at 3.2 s.
     passivity_heading_rate: bool = True
+    # Passivity: rate and acceleration of the stance leg-length target in dy_d / ddy_d
+    # (_outputs.stance_leg_target; not in the thesis, whose y_d of that output has none).
+    # Off: the target moves at up to 0.55 m/s at 2 m/s with a zero dy_d.
+    passivity_stance_leg_ff: bool = False
+    # Passivity: PD (joint side, N m/rad, N m s/rad; None: off) on the stance foot's pitch
+    # (heel-to-toe axis elevation, target 0: flat, both capsule ends on the floor) through the
+    # stance foot motor, which eq. 4.10-4.15 leave unactuated (free stance ankle on a line
+    # contact); not in the thesis. At 2 m/s the foot rocks onto one contact in 25 % of the
+    # stance, where the floor holds almost no yaw moment.
+    passivity_stance_foot_kp: float | None = None
+    passivity_stance_foot_kd: float = 0.0
+    # Passivity: the stance leg-length error (e, de of eq. 4.17) ramps in over this phase
+    # after touch-down (smoothstep; 0: off), so the landing leg, shorter than the stance
+    # target at touch-down (by ~7 cm at 2 m/s), is not driven at once (knee saturation).
+    passivity_stance_leg_blend: float = 0.0
     # Weight of the heading correction in the swing hip-yaw output's desired value
     # (y_d = weight * clip(psi - psi_pelvis, +-0.35 rad)); 0 holds the swing hip yaw at zero.
     # The hip-yaw motor turning the swing leg against the pelvis yaw pushes the pelvis the
@@ -483,7 +500,10 @@ def make_walking_controller(
         q_yaw_st = data.qpos[qadr[st, 1]]
         # Stance leg length that puts the hip at hip_height above the stance foot.
         r_st = kin.hip_pos[st] - kin.foot_pos[st]
-        leg_st = jnp.sqrt(cfg.hip_height**2 + r_st[0] ** 2 + r_st[1] ** 2)
+        v_st = (kin.hip_jacp[st] @ data.qvel)[:2]
+        leg_st, leg_st_rate, leg_st_acc = stance_leg_target(r_st[:2], v_st, cfg.hip_height)
+        ff = cfg.law == "passivity" and cfg.passivity_stance_leg_ff
+        leg_rate, leg_acc = (leg_st_rate, leg_st_acc) if ff else (0.0, 0.0)
         y_d = jnp.stack(
             [
                 0.0,
@@ -498,8 +518,9 @@ def make_walking_controller(
             ]
         )
         z = jnp.zeros(())
-        dy_d = jnp.stack([z, z, z, z, pol_rate[0, 0], z, pol_rate[1, 0], pol_rate[2, 0], z])
-        ddy_d = jnp.stack([z, z, z, z, pol_acc[0, 0], z, pol_acc[1, 0], pol_acc[2, 0], z])
+        lr, la = z + leg_rate, z + leg_acc
+        dy_d = jnp.stack([z, z, z, lr, pol_rate[0, 0], z, pol_rate[1, 0], pol_rate[2, 0], z])
+        ddy_d = jnp.stack([z, z, z, la, pol_acc[0, 0], z, pol_acc[1, 0], pol_acc[2, 0], z])
         return y_d, dy_d, ddy_d
 
     def step(state: WalkingState, data: mjx.Data, command: WalkCommand):
@@ -554,6 +575,10 @@ def make_walking_controller(
                 de = de.at[1].set(-pelvis_yaw_rate(kin.pelvis_rot, data.qvel[3:6]))
             if cfg.passivity_base_rate or cfg.passivity_heading_rate:
                 de_q = solve(de)
+            if cfg.passivity_stance_leg_blend > 0.0:
+                w = jnp.clip(s / cfg.passivity_stance_leg_blend, 0.0, 1.0)
+                w = w * w * (3.0 - 2.0 * w)
+                e_q, de_q = solve(e.at[3].multiply(w)), solve(de.at[3].multiply(w))
             extra = output_rate if cfg.passivity_jdot else None
             red, mbar_rate, jdot_qd = reduced_model_rate(
                 idx, mx, data, qrate, st, perm, body_mass, extra
@@ -566,6 +591,13 @@ def make_walking_controller(
                 tau = tau.at[1].set(jnp.clip(tau[1], -lim_yaw, lim_yaw))
         acts = controlled_actuators(idx, st)
         raw = jnp.zeros(model.nu).at[acts].set(tau / gear[acts])
+        if cfg.law == "passivity" and cfg.passivity_stance_foot_kp is not None:
+            pitch, j_pitch = foot_pitch(kin.foot_axis[st], kin.foot_jacr[st])
+            f_pitch = -cfg.passivity_stance_foot_kp * pitch
+            f_pitch = f_pitch - cfg.passivity_stance_foot_kd * (j_pitch @ data.qvel)
+            toe_dof = jnp.asarray(idx.motor_dof)[st, 4]
+            toe_act = jnp.asarray(idx.motor_act)[st, 4]
+            raw = raw.at[toe_act].set(j_pitch[toe_dof] * f_pitch / gear[toe_act])  # J^T f
         ctrl = jnp.clip(raw, lo, hi)
         sat = (raw < lo) | (raw > hi)
         # Integral speed correction (heading frame), so the mean speed meets the command.

@@ -95,3 +95,21 @@ def test_kinematics_match_c_mujoco(setup):
     np.testing.assert_allclose(
         np.asarray(lin) / idx.mass, d.subtree_linvel[1], rtol=1e-4, atol=1e-5
     )
+
+
+def test_stance_leg_target_rates_match_the_hip_path():
+    """dL, ddL of the stance leg-length target against central differences of
+    L(t) = sqrt(h^2 + |r + v t|^2) along a constant-velocity hip path (the definition)."""
+    from bttamp.control._outputs import stance_leg_target
+
+    h, dt = 0.87, 1e-4
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        r = rng.uniform(-0.4, 0.4, 2)
+        v = rng.uniform(-2.5, 2.5, 2)
+        path = lambda t, r=r, v=v: np.sqrt(h**2 + np.sum((r + v * t) ** 2))  # noqa: E731
+        length, rate, acc = (float(x) for x in stance_leg_target(jnp.asarray(r), jnp.asarray(v), h))
+        assert length == pytest.approx(path(0.0), rel=1e-6)
+        assert rate == pytest.approx((path(dt) - path(-dt)) / (2 * dt), rel=1e-4, abs=1e-6)
+        fd2 = (path(dt) - 2 * path(0.0) + path(-dt)) / dt**2
+        assert acc == pytest.approx(fd2, rel=1e-3, abs=1e-4)
