@@ -10,9 +10,8 @@ Per candidate it prints the reference class, the verdict, the MuJoCo re-check
 Jacobian, the rest (linear solver and IPOPT). ``weighted_cpu_per_candidate_s`` weights the
 three classes' means by their sizes in the full run (562 passed, 106 failed, 67 infeasible):
 the expected CPU s per candidate of a full run. The OWS settings are the gait_library
-experiment's defaults (session 5: stance_hold midpoints, max_soc 0, mumps_pivot_order 0,
-stall_iter 45); full_s4's are ``--set stance_hold=knots max_soc=4 mumps_pivot_order=7
-stall_iter=60``.
+experiment's defaults (session 5: stance_hold midpoints, max_soc 0, stall_iter 45);
+full_s4's are ``--set stance_hold=knots max_soc=4 stall_iter=60``.
 ``--rows`` picks other positions (e.g. the full run's stall stops with ``--set stall_iter=0``,
 to check whether they are truly infeasible).
 

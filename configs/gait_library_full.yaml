@@ -12,8 +12,8 @@
 # Session 4 full run (results/gait_library/full_s4, configs/gait_library_full_s4.yaml): 14 min
 # 42 s wall, 2.00 CPU s per candidate; 562/668 passed the re-check (103 failures: stance-foot
 # drift between knots). Session 5 defaults: stance_hold midpoints (stance-foot position rows at
-# every stage point, no drift), IPOPT max_soc 0 and mumps_pivot_order 0 (AMD) (OWSConfig;
-# numbers in bttamp/trajopt/_ows.py) and stall_iter 45 (60 before; on the 40-candidate sample the same verdicts and iterations,
+# every stage point, no drift), IPOPT max_soc 0 (OWSConfig; numbers in
+# bttamp/trajopt/_ows.py) and stall_iter 45 (60 before; on the 40-candidate sample the same verdicts and iterations,
 # the stall stops 2.40 instead of 2.85 CPU s): ~1.6-1.7 CPU s per candidate expected on the idle
 # machine, ~12 min wall with two workers.
 experiment: gait_library

@@ -25,5 +25,4 @@ verify: true
 dense: 40
 progress: false
 stance_hold: knots  # the session-4 stance-foot rows and IPOPT settings (session 5 defaults are
-max_soc: 4          # midpoints, 0 and 0): keeps resuming
-mumps_pivot_order: 7
+max_soc: 4          # midpoints and 0): keeps resuming

@@ -22,10 +22,11 @@ it passed (``table_feasible_entries``); ``to_feasibility.npz["solver_feasible"]`
 is the solver's verdict (``table_source``).
 
 Second refinement stage (issue 12, Deliver 4): ``track_inputs`` writes ``track_inputs.npz``
-(the re-checked primitives' full-model start states, foot targets, durations and end
-keyframes; C MuJoCo, seconds); the batched MJX tracking (``bttamp.trajopt._tracking``, its
-docstring defines "track") runs in-process with ``track`` or, on a GPU node without casadi,
-as ``benchmarks/trajopt_track.py`` whose ``track_results.npz`` a rerun merges with
+(the re-checked primitives' full-model start states and stage points, foot targets,
+durations and end keyframes; C MuJoCo, seconds); the tracking (``bttamp.trajopt._tracking``,
+its docstring defines "track"; by default the primitive-tracking controller, C MuJoCo plant,
+``track_controller`` / ``track_plant``) runs in-process with ``track`` or, on a GPU node
+without casadi, as ``benchmarks/trajopt_track.py`` whose ``track_results.npz`` a rerun merges with
 ``track_results=PATH``. With a tracking result the exported ``feasible`` table keeps only
 tracked transitions (``table_source`` "tracking"; ``recheck_feasible`` keeps the previous
 stage) and the metrics count the survivors of each stage: ``crossed_feasible`` +
@@ -72,7 +73,7 @@ class Config(ExperimentConfig):
     # and resumes the sweeps solved before session 5)
     stance_hold: str = "midpoints"
     max_soc: int = 0  # OWSConfig.max_soc (IPOPT second-order corrections; 4 before session 5)
-    mumps_pivot_order: int = 0  # OWSConfig.mumps_pivot_order (0 AMD; 7 before session 5)
+    mumps_pivot_order: int = 7  # OWSConfig.mumps_pivot_order (7 automatic, 0 AMD, 5 METIS)
     warm_start: bool = False  # warm-start from neighbours (measured slower than cold)
     cold_retry: bool = True  # retry a failed warm start cold
     order: bool = True  # chain candidates by boundary-parameter distance

@@ -169,7 +169,11 @@ full_s4's 2.00 CPU s per candidate on the idle machine: ~1.6-1.7, i.e. ~12 min w
 stall stops 2.40 instead of 2.85 CPU s (1.83 per candidate; with the midpoint rows 3 of 195
 feasible solves over 6 runs took 39-42 iterations, 1 took 63); MUMPS ordering
 (``mumps_pivot_order``): AMD (0) 1.70 CPU s, 66 against 73 ms per iteration, 32 / 31
-feasible / passed (one borderline flip), kept; METIS (5) 1.94, 75 ms, 31 / 30.
+feasible / passed (one borderline flip); METIS (5) 1.94, 75 ms, 31 / 30. Rerun back to back
+with AMD at load 7-9 the automatic ordering gave 1.68 CPU s (33 / 32; the 1.83 above was the
+load: the same iterations), AMD 1.68 (65 against 67 ms per iteration): not kept. The final
+defaults therefore cost 1.68 CPU s per candidate on the sample at load 7 (25.1 iterations),
+1.68 by full_s4's class weights.
 """
 
 from __future__ import annotations
@@ -269,8 +273,9 @@ class OWSConfig:
     # 0 measured cheaper at the same verdicts, module docstring, session 5)
     max_soc: int = 0
     # IPOPT mumps_pivot_order (MUMPS ordering: 0 AMD, 5 METIS, 7 automatic, IPOPT's default);
-    # AMD measured 10 % cheaper per iteration than automatic, METIS dearer (session 5)
-    mumps_pivot_order: int = 0
+    # back to back AMD was 3 % cheaper per iteration and lost a feasible solve, METIS dearer
+    # (module docstring, session 5): automatic kept
+    mumps_pivot_order: int = 7
     # constraint groups (name prefixes, e.g. "dynamics") whose curvature IPOPT's Lagrangian
     # Hessian leaves out (NLPBuilder.lagrangian_hessian; () is the exact Hessian): the rows and
     # their Jacobian stay exact, only the Newton steps change (module docstring, session 4)
