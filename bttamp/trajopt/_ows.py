@@ -137,9 +137,9 @@ failures, median 2.2 mm, max 11.6 mm, mostly at the widest crossed-leg steps (c_
 sample reproduced its verdicts (40 of 40; 16 re-check passes) at 2.76 CPU s per candidate (32.2
 iterations, load 1-4.5; 2.35 rerun beside the final settings at load 9-10). Position rows at the
 midpoints *added* to the acceleration rows stalled every solve tried (the first 4 of the
-sample, 60 iterations each): for a cubic foot path, position at the three stage points and
-acceleration at two already determine it, so the rows are redundant and the multipliers
-diverge. Replacing the midpoints' acceleration rows by position rows (``stance_hold=
+sample, 60 iterations each), most likely because for a cubic foot path position rows at the
+three stage points and acceleration rows at two already determine it: the extra rows are then
+nearly dependent (a near rank-deficient Jacobian, diverging multipliers). Replacing the midpoints' acceleration rows by position rows (``stance_hold=
 "midpoints"``): drift 0.00 mm everywhere, 33 solver-feasible of 40 of which 32 pass the
 re-check (the one failure: a self-collision dip of 7.5 mm, toe-tarsus, between two of the
 between-knot points near the end apex), 3 of the 8 stall stops now feasible, 2 feasible ones
@@ -173,7 +173,11 @@ feasible / passed (one borderline flip); METIS (5) 1.94, 75 ms, 31 / 30. Rerun b
 with AMD at load 7-9 the automatic ordering gave 1.68 CPU s (33 / 32; the 1.83 above was the
 load: the same iterations), AMD 1.68 (65 against 67 ms per iteration): not kept. The final
 defaults therefore cost 1.68 CPU s per candidate on the sample at load 7 (25.1 iterations),
-1.68 by full_s4's class weights.
+1.68 by full_s4's class weights. Expected full run on the idle machine: full_s4's 2.00 CPU s
+per candidate times 0.79-0.85 (back to back above) times ~0.96 (stall_iter 45 on the full
+run's ~9 % stall stops) = 1.5-1.65 CPU s, ~1,100-1,200 CPU s for the 735, at full_s4's
+1.73 busy cores (1,523 CPU s in 882 s wall, the serial re-check and export included) 11-12
+min wall: short of the 10-minute target, which needs 1.4.
 """
 
 from __future__ import annotations
