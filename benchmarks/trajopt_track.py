@@ -37,6 +37,20 @@ session-2 sweep needs ``swing_apex=false``, the setting it was solved with):
   .venv/bin/bttamp run configs/gait_library_full.yaml run=full_track swing_apex=false \
       track_results=PATH/track_results.npz
 
+Direct tracking (session 5, ``--direct``: ``track_direct``, the primitive-tracking controller
+of ``bttamp.control._primitive``; needs the stage points, ``ref_`` keys). Regenerate an
+inputs file with them on the host (casadi side; ~34 CPU s for the 562 of full_s4):
+
+  MENAGERIE_ROOT=/work/shared/menagerie .venv/bin/python benchmarks/trajopt_track.py \
+      --regen results/gait_library/full_s4 --inputs results/gait_library_track/full_s4_inputs.npz
+
+then, C MuJoCo plant on the CPU (28 primitives: 60-75 CPU s per variant incl. compile) or MJX
+(``--plant mjx``, the GPU; command in /work/briefs/gpu_requests/trajtrack.txt):
+
+  MENAGERIE_ROOT=/work/shared/menagerie .venv/bin/python benchmarks/trajopt_track.py --direct \
+      --plant c --inputs results/gait_library_track/s4_apex30_inputs.npz \
+      --variants '{"best": {"ankle_gain": 300, "accel_feedforward": 1.0, "liftoff": 0.05}}'
+
 CPU here: session 3, 2 primitives (load ~20), 130-140 CPU s, nearly all XLA compile; session
 4, 1 primitive x 2 start phases 127 CPU s, 28 primitives 164 CPU s, 28 x 3 hip offsets 193
 CPU s (load 25-37; results in the ``_tracking`` docstring).

@@ -86,12 +86,16 @@ _YAW = (1, 5)  # hip-yaw slots (angles, wrapped)
 class PrimitiveConfig:
     """Primitive-tracking controller parameters (SI units; gains in eq. 3.8 order, on the 9
     controlled joints: stance hip roll, yaw, pitch, knee, swing hip roll, yaw, pitch, knee,
-    foot; N m/rad and N m s/rad). Default gains: ``WalkingConfig``'s."""
+    foot; N m/rad and N m s/rad). Defaults: the measured best on the 28-primitive sample
+    (``bttamp.trajopt._tracking`` docstring)."""
 
-    kp: tuple[float, ...] = (1400.0, 300.0, 700.0, 1500.0, 2600.0, 320.0, 2200.0, 1200.0, 80.0)
-    kd: tuple[float, ...] = (90.0, 25.0, 45.0, 100.0, 80.0, 10.0, 70.0, 40.0, 1.6)
+    # WalkingConfig's gains but the swing foot pitch's (80, 1.6): the walking controller holds
+    # that output at 0, a primitive swings it by 0.4 rad; at 80 the foot overshot by 0.1-0.2
+    # rad, the heel touched down 25 ms early (median), 5 / 28 placements > 5 cm off.
+    kp: tuple[float, ...] = (1400.0, 300.0, 700.0, 1500.0, 2600.0, 320.0, 2200.0, 1200.0, 400.0)
+    kd: tuple[float, ...] = (90.0, 25.0, 45.0, 100.0, 80.0, 10.0, 70.0, 40.0, 8.0)
     feedforward: Literal["gravity", "primitive", "none"] = "gravity"
-    accel_feedforward: float = 0.0  # scale of Mbar qdd_d (reference output accelerations)
+    accel_feedforward: float = 1.0  # scale of Mbar qdd_d (reference output accelerations)
     stance_foot_ff: bool = False  # the stance foot motor gets the primitive's u_TO (any ff)
     springs: Literal["measured", "none"] = "measured"
     # the reference's clock: "time" (t since the domain began) or "com" (the phase variable
@@ -102,14 +106,14 @@ class PrimitiveConfig:
     # liftoff m early in domain 1 (a sin^2 bump over the first liftoff_phase of T_1). The TO
     # lifts the trailing foot at the touch-down; the robot's loaded springs keep it on the
     # ground, pushing forward (measured, C plant: 100-180 N for ~30 ms, then scuffing).
-    liftoff: float = 0.0
+    liftoff: float = 0.05
     liftoff_phase: float = 0.4
     # Not in the thesis (its stance foot is passive): CoM-velocity feedback through the stance
     # ankle, tau_foot = ankle_gain (vx - vx_primitive(t)) about the foot joint's axis signed so
     # that a positive gain brakes a CoM that is too fast (CoP toward the toe), N m per m/s,
     # clipped to +-ankle_limit N m (the capsule foot's line contact holds ~ m g 0.08 m).
-    ankle_gain: float = 0.0
-    ankle_limit: float = 20.0
+    ankle_gain: float = 300.0
+    ankle_limit: float = 35.0
     touchdown_phase: float = 0.55  # earliest fraction of T_0 at which contact switches domain
     max_phase: float = 1.25  # domain 0 ends here (fraction of T_0) even without contact
     contact_height: float = 0.004  # lowest foot-capsule point below this is contact, m

@@ -32,6 +32,55 @@ cannot track are removed.
    model, ``end_com`` - ``target``, ``end_com_vel``) per axis (the phase-space cells'
    margins, ``CandidateSpec`` sag/lat pos/vel margins: 0.04 / 0.02 m, 0.1 / 0.12 m/s).
 
+**Direct tracking** (``track_direct``, session 5): the walking controller above tracks a
+primitive only indirectly (its own swing curve and footstep); ``track_direct`` tracks the
+primitive itself with ``bttamp.control.make_primitive_controller`` (PD on the Table 3.1
+outputs, eq. 3.9-3.10, whose desired outputs are the primitive's own: the outputs and rates
+of every stage point on the full model - ``tracking_inputs``' ``ref_`` keys - joined by
+cubic Hermite curves in time, or on the CoM clock; domain 1 from the actual touch-down; the
+real leg's spring deflection compensated; see that module). Same start (the first stage
+point), same verdict at the end apex (T1 after the touch-down); no hand-over to the walking
+controller after it. C MuJoCo plant by default (CPU), MJX for the GPU.
+
+Measured (session 5, CPU here, 2 cores at load 7-10, nice 10; C MuJoCo plant, the 28
+re-checked primitives of ``results/gait_library/s4_apex30``, one vmapped batch per variant:
+57-77 CPU s each incl. compile). Each row adds to the one above unless it says otherwise;
+medians over the 28 of |error| at the end apex, cells = inside the cell (of 28) for
+pos x / pos y / vel x / vel y (0.04 / 0.02 m, 0.1 / 0.12 m/s):
+
+  ==============================  =======  =====  ==============  ==============  ============
+  controller (PrimitiveConfig)    tracked  foot   |pos| x, y (m)  |vel| x, y      cells
+                                           (m)                    (m/s)
+  ==============================  =======  =====  ==============  ==============  ============
+  thesis: passive stance ankle,   0 (1 f.) 0.027  0.085, 0.038    0.49, 0.04      5/5/0/21
+  gravity ff, walking gains
+  primitive's u_TO as ff + its    0        0.052  0.074, 0.019    0.33, 0.10      4/15/1/17
+  stance-ankle torque (not above)
+  swing foot pitch kp 400, kd 8   0 (1 f.) 0.023  0.136, 0.056    0.58, 0.04      1/5/0/24
+  + Mbar qdd_d (accel. ff 1)      0        0.018  0.116, 0.012    0.51, 0.07      0/22/0/23
+  + trailing-leg lift-off 5 cm    0        0.018  0.098, 0.007    0.42, 0.04      1/22/0/27
+  + stance-ankle CoM-velocity     0        0.018  0.065, 0.007    0.24, 0.04      2/24/0/27
+    feedback 60 N m/(m/s)
+  ankle gain 150                  9        0.017  0.035, 0.011    0.11, 0.05      17/26/10/27
+  ankle gain 300 (limit 20 N m)   13       0.019  0.020, 0.007    0.06, 0.04      20/19/22/25
+  ankle gain 300, limit 35 N m    **16**   0.020  0.018, 0.012    0.045, 0.043    23/20/23/22
+  (the defaults)
+  ==============================  =======  =====  ==============  ==============  ============
+
+Against the walking controller's (indirect) 2 of 28 in session 4. The defaults touch down
+13 ms early (median) at +0.024 m/s; failures: 8 end CoM position (mostly lateral), 3 end
+velocity, 1 touch-down 5+ cm off. Measured but not kept: the CoM clock (``clock="com"``: the
+sagittal apex position comes in, 23/28 at ankle 150, but the lateral state leaves its cell,
+3/28: 0 tracked), the primitive's stance-ankle torque added to the ankle-150 setup (4
+tracked). What the measurements showed (``log=True``, prim. 1): without the ankle feedback
+the robot is +0.15 m/s fast at the touch-down (a passive ankle puts the ground reaction
+through the ankle; the TO's flat stance foot has ~10 N m of ankle torque, a CoP 3 cm off)
+and keeps speeding up after it: the trailing leg's loaded springs push forward with
+100-180 N for ~30 ms of double support (the TO lifts that foot at the touch-down), then it
+scuffs the ground; the primitive decelerates 0.63 -> 0.47 m/s in 84 ms over the new foot.
+The loaded stance leg no longer sags (``springs="measured"``: the CoM height at the
+touch-down within 4 mm of the primitive's, against 6.5 cm low for the walking controller).
+
 The module needs numpy, mujoco, jax and ``bttamp.control`` / ``bttamp.sim`` only (no casadi),
 so the MJX stage runs on a GPU node whose wheels have no casadi: ``tracking_inputs`` (host,
 C MuJoCo) writes a small npz and ``track_primitives`` (MJX, vmapped over primitives) reads

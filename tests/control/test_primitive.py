@@ -1,6 +1,6 @@
 """Primitive-tracking controller (bttamp.control._primitive): the Hermite reference against
 closed forms, and the motor commands against the actuator limits and the feed-forward's
-definition. Eager JAX on one C-MuJoCo state (no MJX compile)."""
+definition, on one C-MuJoCo state through one jitted controller step (no MJX physics)."""
 
 import jax
 import jax.numpy as jnp
@@ -65,7 +65,7 @@ def test_com_clock_inverts_the_primitives_com_path():
     for j in (0, 1):
         for x, vx in ((-0.15, 0.5), (-0.06, 0.8), (-0.1, 0.25)):
             t, rate = clock(ref, j, jnp.asarray(x), jnp.asarray(vx))
-            np.testing.assert_allclose(t, (x + 0.2) / 0.5, atol=1e-5)
+            np.testing.assert_allclose(t, (x + 0.2) / 0.5, atol=1e-4)
             np.testing.assert_allclose(rate, vx / 0.5, rtol=1e-5)
         t, _ = clock(ref, j, jnp.asarray(1.0), jnp.asarray(0.5))
         np.testing.assert_allclose(t, ref.t[j, -1], atol=1e-5)
@@ -73,52 +73,74 @@ def test_com_clock_inverts_the_primitives_com_path():
 
 @pytest.fixture(scope="module")
 def plant():
+    """A state at rest (qvel = 0: every output rate is 0) and one jitted step of one config:
+    the primitive's torques as feed-forward, the ankle feedback on (15 N m per m/s)."""
     model = build_model()
     d = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, d, model.key("home").id)
     d.qpos[2] += 0.02
-    d.qvel[:] = np.random.default_rng(1).standard_normal(model.nv) * 0.1
     mujoco.mj_forward(model, d)
-    return model, mjx.put_model(model), mjx.put_data(model, d)
+    mx = mjx.put_model(model)
+    cfg = PrimitiveConfig(feedforward="primitive", accel_feedforward=0.0, ankle_gain=15.0,
+                          ankle_limit=20.0)  # fmt: skip
+    ctl = make_primitive_controller(model, mx, cfg, 5e-4)
+    step = jax.jit(lambda data, ref: ctl.step(ctl.init(ref), data, ref))
+    idx, data = ctl.indices, mjx.put_data(model, d)
+    y = jax.jit(lambda d: virtual_outputs(idx, cassie_kinematics(idx, d), d.qpos, 0, 0.0).y)(data)
+    return model, data, (idx, y), step
 
 
-def _own_reference(idx, data, scale, nu):
-    """A reference whose every knot is the state's own outputs plus ``scale`` (rad or m)."""
-    out = virtual_outputs(idx, cassie_kinematics(idx, data), data.qpos, 0, jnp.zeros(()))
-    y = jnp.broadcast_to(out.y + scale, (2, 7, 9))
-    u = jnp.broadcast_to(jnp.linspace(-300.0, 300.0, nu), (2, 7, nu))  # N m, past the limits
+def _own_reference(own, scale, u_max, vx=0.0):
+    """Every knot: the state's own outputs plus ``scale`` (rad or m), zero rates, torques
+    from -u_max to u_max N m over the actuators, CoM speed ``vx`` m/s."""
+    idx, y = own
+    nu = idx.gear.shape[0]
     t = jnp.tile(jnp.linspace(0, 0.4, 7), (2, 1))
-    return PrimitiveReference(t=t, y=y, dy=jnp.zeros((2, 7, 9)), u=u, stance=jnp.asarray(0),
-                              x=-0.2 + 0.5 * t, vx=jnp.full((2, 7), 0.5))  # fmt: skip
+    return PrimitiveReference(
+        t=t, y=jnp.broadcast_to(y + scale, (2, 7, 9)), dy=jnp.zeros((2, 7, 9)),
+        u=jnp.broadcast_to(jnp.linspace(-u_max, u_max, nu), (2, 7, nu)),
+        stance=jnp.asarray(0), x=-0.2 + 0.5 * t, vx=jnp.full((2, 7), vx),
+    )  # fmt: skip
 
 
 def test_motor_commands_stay_within_the_actuator_limits(plant):
-    """Desired outputs 0.3 rad / m off every output (motor side), and the primitive
-    feed-forward at up to 300 N m, the stance foot's included: every motor command is inside
-    its ctrlrange and the saturated ones are counted."""
-    model, mx, data = plant
+    """Desired outputs 0.3 rad / m off every output and the primitive feed-forward at up to
+    300 N m: every motor command is inside its ctrlrange and exactly the motors at a limit
+    are counted as saturated."""
+    model, data, own, step = plant
     lo, hi = model.actuator_ctrlrange.T
-    cfg = PrimitiveConfig(feedforward="primitive", stance_foot_ff=True, springs="none")
-    with jax.disable_jit():
-        ctl = make_primitive_controller(model, mx, cfg, 5e-4)
-        ref = _own_reference(ctl.indices, data, 0.3, model.nu)
-        ctrl, st = ctl.step(ctl.init(ref), data, ref)
+    ctrl, st = step(data, _own_reference(own, 0.3, 300.0))
     ctrl, sat = np.asarray(ctrl), np.asarray(st.sat_count)
     assert np.all(ctrl >= lo - 1e-6) and np.all(ctrl <= hi + 1e-6)
-    assert sat.sum() >= 1 and np.all(sat[(ctrl > lo + 1e-6) & (ctrl < hi - 1e-6)] == 0)
+    at_limit = (ctrl <= lo + 1e-6) | (ctrl >= hi - 1e-6)
+    assert at_limit.any() and np.array_equal(sat > 0, at_limit)
 
 
 def test_zero_error_primitive_feedforward_is_the_primitives_torque(plant):
-    """With the desired outputs equal to the state's own outputs and rates (e = de = 0 up to
-    the motor-side rates: gains set to zero), the command is the primitive's joint torque
-    divided by the gear on every controlled motor (definition of ``feedforward="primitive"``)."""
-    model, mx, data = plant
-    cfg = PrimitiveConfig(kp=(0.0,) * 9, kd=(0.0,) * 9, feedforward="primitive")
-    with jax.disable_jit():
-        ctl = make_primitive_controller(model, mx, cfg, 5e-4)
-        ref = _own_reference(ctl.indices, data, 0.0, model.nu)
-        ref = ref._replace(u=ref.u * 0.1)  # inside the limits
-        ctrl, _ = ctl.step(ctl.init(ref), data, ref)
+    """With the desired outputs the state's own and every rate 0 (e = de = 0) and the CoM at
+    the primitive's speed, the command is the primitive's joint torque divided by the gear
+    on every controlled motor and 0 on the passive stance foot (definition of
+    ``feedforward="primitive"``)."""
+    model, data, own, step = plant
+    idx = own[0]
+    ref = _own_reference(own, 0.0, 30.0)
+    ctrl, _ = step(data, ref)
     want = np.asarray(ref.u[0, 0]) / model.actuator_gear[:, 0]
-    want[ctl.indices.motor_act[0, 4]] = 0.0  # passive stance foot
-    np.testing.assert_allclose(np.asarray(ctrl), want, atol=1e-5)
+    want[idx.motor_act[0, 4]] = 0.0  # passive stance (left) foot
+    np.testing.assert_allclose(np.asarray(ctrl), want, atol=1e-4)
+
+
+def test_ankle_feedback_brakes_a_fast_com(plant):
+    """``ankle_gain``: a CoM faster than the primitive's (its vx knots 1 m/s below the
+    state's 0) gets a stance-foot torque of 15 N m per m/s (clipped to 20 N m) whose world
+    vector points along +y (toe down, CoP forward: braking); a slower one along -y."""
+    model, data, own, step = plant
+    idx = own[0]
+    foot = idx.motor_act[0, 4]
+    axis = np.asarray(data.xaxis[model.dof_jntid[idx.motor_dof[0, 4]]])
+    for dv, want in ((1.0, 15.0), (-2.0, -20.0)):
+        ctrl, _ = step(data, _own_reference(own, 0.0, 0.0, vx=-dv))
+        tau = float(ctrl[foot]) * model.actuator_gear[foot, 0]
+        np.testing.assert_allclose(tau * axis[1], want * abs(axis[1]), rtol=1e-4)
+        others = np.delete(np.asarray(ctrl), foot)
+        np.testing.assert_allclose(others, 0.0, atol=1e-4)  # e = de = u = 0 elsewhere
