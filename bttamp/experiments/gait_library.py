@@ -64,14 +64,16 @@ class Config(ExperimentConfig):
     collision_substeps: int = 3  # eq. 3.7 points between stage points
     termination: str = "feasible"  # OWSConfig.termination: "feasible" or "optimal"
     max_iter: int = 150  # IPOPT iterations per attempt
-    stall_iter: int = 60  # give up after this many iterations if still infeasible (0: never)
+    stall_iter: int = 45  # give up after this many iterations if still infeasible (0: never)
     stall_viol: float = 0.1  # ... by more than this (constraint units: m, N m, ...)
     # OWSConfig.swing_apex: the swing foot mid-swing at both apexes (height, box around the
     # stance foot); false reproduces (and resumes) the sweeps solved before it existed
     swing_apex: bool = True
     # OWSConfig.stance_hold: how the stance foot is held between the knots ("knots" reproduces
     # and resumes the sweeps solved before session 5)
-    stance_hold: str = "knots"
+    stance_hold: str = "midpoints"
+    max_soc: int = 0  # OWSConfig.max_soc (IPOPT second-order corrections; 4 before session 5)
+    mumps_pivot_order: int = 7  # OWSConfig.mumps_pivot_order (7 automatic, 0 AMD, 5 METIS)
     warm_start: bool = False  # warm-start from neighbours (measured slower than cold)
     cold_retry: bool = True  # retry a failed warm start cold
     order: bool = True  # chain candidates by boundary-parameter distance
@@ -129,7 +131,8 @@ def ows_config(cfg: Config):
     return OWSConfig(n_intervals=cfg.n_intervals, collision_substeps=cfg.collision_substeps,
                      termination=cfg.termination, max_iter=cfg.max_iter,
                      stall_iter=cfg.stall_iter, stall_viol=cfg.stall_viol,
-                     swing_apex=cfg.swing_apex, stance_hold=cfg.stance_hold)  # fmt: skip
+                     swing_apex=cfg.swing_apex, stance_hold=cfg.stance_hold,
+                     max_soc=cfg.max_soc, mumps_pivot_order=cfg.mumps_pivot_order)  # fmt: skip
 
 
 def run(cfg: Config, out: RunDir) -> dict:
