@@ -15,6 +15,11 @@
 #     recovered (the misses walk 1.09-1.14 m/s over the last 1 s); the one fall: toward the
 #     stance foot at controller phase 0.23 of step 7, 0.8 s after the push. At 1.0 m/s the
 #     adaptation also fired before the push (start-up) in 30 / 32 trials, at 0 m/s in 2 / 32.
+#   walking.law=passivity n_phases=8 (run=wp_pas_on_v05b, 209 s CPU; T 0.275 s): 32 / 32 up and
+#     recovered (89-100 %), 16 / 16 toward the stance foot; never fired before the push.
+#   speed_integral_lateral_gain=0.0 n_phases=8 (run=wp_on_v05_latint0, 123 s CPU; PD, 0.5 m/s):
+#     32 / 32 up and recovered (89-100 %; 17 / 17 toward the stance foot): without the lateral
+#     speed integral nothing winds up during the push (unpushed walking with it not measured).
 experiment: push_demo
 run: walking_cplant
 plant: c
