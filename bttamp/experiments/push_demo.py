@@ -342,9 +342,9 @@ def _plots_one(cfg, out, table, pos, vel, speed, suffix) -> None:
             save(f"{name}_phase_side", plotting.heatmap(
                 [0, 1], labels,
                 binned_mean(np.asarray(values, float)[known], rows[known], side_col[known], nr, 2),
-                xlabel="push side: 0 toward the swing foot, 1 toward the stance foot", ylabel=ylabel,
+                xlabel="0: toward the swing foot, 1: toward the stance foot", ylabel=ylabel,
                 label=up if name == "survival" else f"recovered (|v - v_cmd| < "
-                f"{cfg.recovery_tolerance:g} m/s)", title=title + " (all magnitudes)",
+                f"{cfg.recovery_tolerance:g} m/s)", title=f"{_who(cfg, speed)}: push side",
                 vmin=0.0, vmax=1.0,
             ))  # fmt: skip
     if "recovered" in table:
