@@ -71,6 +71,7 @@ __all__ = [
     "PrimitiveState",
     "PrimitiveController",
     "primitive_outputs",
+    "outputs_of_data",
     "reference_at",
     "reference_at_com",
     "com_clock",
@@ -189,10 +190,15 @@ def primitive_outputs(
     Returns the outputs and their rates ``J qvel`` (the definition of the knots), m, m/s.
     """
     d = data.replace(qpos=qpos, qvel=qvel)
-    d = mjx.com_vel(mx, mjx.com_pos(mx, mjx.kinematics(mx, d)))
+    return outputs_of_data(idx, mjx.com_vel(mx, mjx.com_pos(mx, mjx.kinematics(mx, d))), stance)
+
+
+def outputs_of_data(idx: CassieIndices, d: mjx.Data, stance: jax.Array):
+    """:func:`primitive_outputs` of an ``mjx.Data`` whose kinematics are already computed
+    (e.g. ``mjx.put_data`` of a C ``mj_forward``)."""
     kin = cassie_kinematics(idx, d)
-    out = virtual_outputs(idx, kin, qpos, stance, jnp.zeros(()))
-    return out.y, out.jac @ qvel, kin.com[0] - kin.foot_pos[stance, 0], kin.com_vel[0]
+    out = virtual_outputs(idx, kin, d.qpos, stance, jnp.zeros(()))
+    return out.y, out.jac @ d.qvel, kin.com[0] - kin.foot_pos[stance, 0], kin.com_vel[0]
 
 
 def reference_at(ref: PrimitiveReference, domain: jax.Array, t: jax.Array):

@@ -608,10 +608,12 @@ def track_primitives(
 
 
 # ------------------------------------------------------------------ direct (primitive) stage
-def primitive_references(inputs: dict, env):
+def primitive_references(inputs: dict, env, kinematics: str = "mjx"):
     """The batch of ``bttamp.control.PrimitiveReference`` (leading axis k) of ``inputs``'
     ``ref_`` stage points: outputs and rates of eq. 3.8 on each domain's stance leg (one
-    jitted, vmapped evaluation; kinematics only, no physics)."""
+    jitted, vmapped evaluation; kinematics only, no physics). ``kinematics``: "mjx" (in the
+    jitted function; ~12 CPU s of compile here) or "c" (C ``mj_forward`` per stage point on
+    the host, then only the outputs are compiled: cheap for a few primitives)."""
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
@@ -629,7 +631,26 @@ def primitive_references(inputs: dict, env):
     stance = jnp.asarray(inputs["stance"], jnp.int32)
     dom_st = jnp.stack([stance, 1 - stance], axis=1)  # (k, 2) stance leg per domain
     f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
-    y, dy, x, vx = jax.jit(knots)(f32(inputs["ref_qpos"]), f32(inputs["ref_qvel"]), dom_st)
+    if kinematics == "c":
+        from bttamp.control import outputs_of_data
+
+        m, d = env.mj_model, mujoco.MjData(env.mj_model)
+        shape = np.asarray(inputs["ref_qpos"]).shape[:3]  # (k, 2, P)
+        datas = []
+        for q, v in zip(np.reshape(inputs["ref_qpos"], (-1, m.nq)),
+                        np.reshape(inputs["ref_qvel"], (-1, m.nv)), strict=True):  # fmt: skip
+            d.qpos[:], d.qvel[:] = q, v
+            mujoco.mj_forward(m, d)
+            datas.append(mjx.put_data(m, d))
+        batch = jax.tree.map(lambda *a: jnp.stack(a), *datas)
+        st = jnp.broadcast_to(dom_st[:, :, None], shape).reshape(-1)
+        flat = jax.jit(jax.vmap(lambda dd, s: outputs_of_data(idx, dd, s)))(batch, st)
+        y, dy, x, vx = (jnp.reshape(a, shape + a.shape[1:]).astype(jnp.float32) for a in flat)
+    elif kinematics == "mjx":
+        y, dy, x, vx = jax.jit(knots)(f32(inputs["ref_qpos"]), f32(inputs["ref_qvel"]), dom_st)
+    else:
+        raise ValueError(f"primitive_references: kinematics must be 'mjx' or 'c', got "
+                         f"{kinematics!r}")  # fmt: skip
     return PrimitiveReference(t=f32(inputs["ref_t"]), y=y, dy=dy, u=f32(inputs["ref_u"]),
                               stance=stance, x=x, vx=vx)  # fmt: skip
 
