@@ -155,6 +155,22 @@ def foot_pitch(axis: jax.Array, jacr: jax.Array) -> tuple[jax.Array, jax.Array]:
     return pitch, jnp.cross(axis, grad) @ jacr
 
 
+def foot_pitch_torque(
+    axis: jax.Array, jacr: jax.Array, qvel: jax.Array, dof: jax.Array, kp: float, kd: float
+) -> jax.Array:
+    """() joint torque (N m) at ``dof`` of a PD on a foot's pitch (target 0, flat):
+    the ``dof`` entry of ``J^T f`` with ``f = -kp pitch - kd J qvel`` and ``J`` the pitch
+    Jacobian of :func:`foot_pitch` (so that the torque's power is ``f`` times the pitch rate
+    that ``dof`` alone produces). Not in the thesis (its stance ankle is free, eq. 4.15).
+
+    Args:
+      axis: (3,) heel-to-toe unit axis, world. jacr: (3, nv) foot rotational Jacobian.
+      qvel: (nv,) velocities. dof: () int, the foot motor's dof. kp: N m/rad. kd: N m s/rad.
+    """
+    pitch, j_pitch = foot_pitch(axis, jacr)
+    return j_pitch[dof] * (-kp * pitch - kd * (j_pitch @ qvel))
+
+
 def virtual_outputs(
     idx: CassieIndices,
     kin: CassieKinematics,

@@ -51,7 +51,7 @@ from bttamp.control._indices import CassieIndices, cassie_indices
 from bttamp.control._kinematics import CassieKinematics, cassie_kinematics
 from bttamp.control._outputs import (
     controlled_actuators,
-    foot_pitch,
+    foot_pitch_torque,
     leg_polar,
     stance_leg_target,
     virtual_outputs,
@@ -256,6 +256,17 @@ class WalkingConfig:
 # (bound 0): 2.6 s (with W 0.12 and the quintic: 3.1 s). The stance foot's yaw excursion in
 # mid-stance (it turns back by lift-off) grows with speed on the ramp: 0.10 / 0.17 / 0.24 /
 # 0.46 rad at 0.9 / 1.45 / 1.66 / 1.86 m/s, with the capsule centre moving < 1 cm.
+# Session 5, second try at 2.0 m/s (C plant, 6 s, fell at; step_timing on for the first
+# three, baseline 3.42 s there; off for the rest, baseline 3.18 s): stance leg-length
+# feed-forward (passivity_stance_leg_ff) 3.38 s; + stance-foot pitch PD kp 200 / kd 4
+# (passivity_stance_foot_kp / _kd) 3.35 s; that PD alone 3.23 s; PD kp 600 / kd 10 alone
+# 3.63 s; W 0.12 + leg feed-forward + PD kp 200 / kd 4 WALKED 6 s (mean 2.041 m/s,
+# footsteps 2.4 / 2.7 cm median / max, T 0.256 s, knees saturated in 2.6 / 2.2 % of ticks).
+# That set, 60 s at 2.0 m/s: WALKED (mean speed 2.005 m/s after 3 s, footsteps 2.22 / 3.60 cm
+# median / max, peak-to-valley 0.141 m/s, T 0.256 s, knees saturated in 2.6 / 2.5 % of ticks;
+# 263 CPU s): step_width=0.12 passivity_stance_leg_ff=true passivity_stance_foot_kp=200
+# passivity_stance_foot_kd=4 (scripts/walk_passivity_cplant.py --set ...). Not the default:
+# 0-1.5 m/s with it are not yet measured for 60 s.
 LAW_DEFAULTS: dict[str, dict] = {
     "pd": {},
     "passivity": {"step_period": 0.3, "max_step": 0.8},
@@ -592,12 +603,12 @@ def make_walking_controller(
         acts = controlled_actuators(idx, st)
         raw = jnp.zeros(model.nu).at[acts].set(tau / gear[acts])
         if cfg.law == "passivity" and cfg.passivity_stance_foot_kp is not None:
-            pitch, j_pitch = foot_pitch(kin.foot_axis[st], kin.foot_jacr[st])
-            f_pitch = -cfg.passivity_stance_foot_kp * pitch
-            f_pitch = f_pitch - cfg.passivity_stance_foot_kd * (j_pitch @ data.qvel)
-            toe_dof = jnp.asarray(idx.motor_dof)[st, 4]
             toe_act = jnp.asarray(idx.motor_act)[st, 4]
-            raw = raw.at[toe_act].set(j_pitch[toe_dof] * f_pitch / gear[toe_act])  # J^T f
+            tau_toe = foot_pitch_torque(
+                kin.foot_axis[st], kin.foot_jacr[st], data.qvel, jnp.asarray(idx.motor_dof)[st, 4],
+                cfg.passivity_stance_foot_kp, cfg.passivity_stance_foot_kd,
+            )  # fmt: skip
+            raw = raw.at[toe_act].set(tau_toe / gear[toe_act])
         ctrl = jnp.clip(raw, lo, hi)
         sat = (raw < lo) | (raw > hi)
         # Integral speed correction (heading frame), so the mean speed meets the command.

@@ -113,3 +113,24 @@ def test_stance_leg_target_rates_match_the_hip_path():
         assert rate == pytest.approx((path(dt) - path(-dt)) / (2 * dt), rel=1e-4, abs=1e-6)
         fd2 = (path(dt) - 2 * path(0.0) + path(-dt)) / dt**2
         assert acc == pytest.approx(fd2, rel=1e-3, abs=1e-4)
+
+
+def test_foot_pitch_torque_is_a_restoring_pd_about_the_pitch_axis():
+    """Foot tilted by theta (toe up) and a dof that turns it about world +y at omega: the
+    pitch rate is -omega (e_y x axis), so J^T f at that dof is kp theta - kd omega in closed
+    form; a second dof turning it about the axis itself adds no pitch rate, and no torque."""
+    from bttamp.control._outputs import foot_pitch_torque
+
+    kp, kd = 600.0, 10.0
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        theta, omega, spin = rng.uniform(-0.3, 0.3), rng.uniform(-2, 2), rng.uniform(-2, 2)
+        axis = np.array([np.cos(theta), 0.0, np.sin(theta)])
+        jacr = np.zeros((3, 4))
+        jacr[:, 1] = [0.0, 1.0, 0.0]  # dof 1: rotation about world y
+        jacr[:, 3] = axis  # dof 3: spin about the foot axis (no pitch change)
+        qvel = np.array([0.0, omega, 0.0, spin])
+        args = (jnp.asarray(axis), jnp.asarray(jacr), jnp.asarray(qvel))
+        tau = float(foot_pitch_torque(*args, 1, kp, kd))
+        assert tau == pytest.approx(kp * theta - kd * omega, rel=1e-4, abs=1e-4)
+        assert float(foot_pitch_torque(*args, 3, kp, kd)) == pytest.approx(0.0, abs=1e-4)
