@@ -80,6 +80,9 @@ and keeps speeding up after it: the trailing leg's loaded springs push forward w
 scuffs the ground; the primitive decelerates 0.63 -> 0.47 m/s in 84 ms over the new foot.
 The loaded stance leg no longer sags (``springs="measured"``: the CoM height at the
 touch-down within 4 mm of the primitive's, against 6.5 cm low for the walking controller).
+The MJX plant (``plant="mjx"``, the defaults, the first 2 of the 28, CPU here: 113 CPU s,
+mostly compile) tracks the same 2 as the C plant, end-apex errors within 4 mm and 0.02 m/s
+of the C plant's. Not done: the hand-over to the walking controller after the end apex.
 
 The module needs numpy, mujoco, jax and ``bttamp.control`` / ``bttamp.sim`` only (no casadi),
 so the MJX stage runs on a GPU node whose wheels have no casadi: ``tracking_inputs`` (host,
