@@ -79,7 +79,11 @@ and keeps speeding up after it: the trailing leg's loaded springs push forward w
 100-180 N for ~30 ms of double support (the TO lifts that foot at the touch-down), then it
 scuffs the ground; the primitive decelerates 0.63 -> 0.47 m/s in 84 ms over the new foot.
 The loaded stance leg no longer sags (``springs="measured"``: the CoM height at the
-touch-down within 4 mm of the primitive's, against 6.5 cm low for the walking controller).
+touch-down within 4 mm of the primitive's, against 6.5 cm low for the walking controller);
+the defaults with ``springs="none"`` (motor-side outputs): CoM 3.9 cm low at a touch-down
+134 ms early, every landing 5+ cm off (median 0.195 m), 0 tracked. The defaults with
+``feedforward="primitive"`` (u_TO on the 9 joints instead of gravity compensation): 1
+tracked (lateral position off the cell, 1 of 28 inside; foot 3.7 cm).
 The MJX plant (``plant="mjx"``, the defaults, the first 2 of the 28, CPU here: 113 CPU s,
 mostly compile) tracks the same 2 as the C plant, end-apex errors within 4 mm and 0.02 m/s
 of the C plant's. Not done: the hand-over to the walking controller after the end apex.
