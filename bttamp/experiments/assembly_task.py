@@ -67,11 +67,32 @@ simulated and 123-181 s CPU per trial (mean 160 s; thesis 10 min 14 s wall). Rep
 and 7 in separate processes (``s4_e``, ``s4_f``) also passed. D-Sub and IEC unplugged and
 inserted on the arm (4 arm contacts per trial), BNC on the bench.
 
+Session 5: every connector on the arm (BNC's twist lock and RJ45's tab too; the bench bridge
+is used only with ``plugging: bench``). ``run=s5_a seed=0 trials=1`` (stopped after its first
+trial to restart with per-trial saving) and ``run=s5_b seed=1 trials=9``, one process at nice
+10 (CPU here, 2 cores at load average 6-11): **10 of 10** trials
+(seeds 0-9) with a valid module output, all five faults recovered in every trial as in
+session 4 (moved_rack, dropped_nut, failed_insertion by their trees; coupling_fault and
+stuck_plug by one replan each): 24 behaviors / 58 actions / 2 replans per trial, 22-action
+plans, 7 skill failures per trial (all injected or their consequence), 6 arm contacts (each
+connector unplugged and inserted on the arm, BNC twist-locked and pull-tested on it; no
+re-grasp was needed). First plan: LPG wall 0.14-0.27 s (mean 0.21), engine CPU
+0.067-0.093 s (seeds 1-9; thesis 0.52 s). 414.9-416.9 s simulated, 124-158 CPU s per trial
+(mean 136; the s5_b process 1232 CPU s for 9 trials in 50 min wall). Found on the way: the
+fingers opened fully at the BNC port after its twist (fingers along the port row) reached
+the seated IEC plug 50 mm away and unseated it; plugs are now released with a partial
+opening (``_arm_insertion.release_gap``).
+
 ``perception: fiducial`` (``MUJOCO_GL=egl``): DetectObject measures the module from its ArUco
 marker and the ports from it (``_assembly.locate_module``), instead of the sim state and the
 sampled error. Untested in the whole task: a seed-0 trial with it (commit 8743e83, load 17-37)
 had used 21.8 CPU min without finishing (a sim-state trial: 2-3) and was stopped; the cause
-was not found.
+was not found. Session 5 (CPU here): the connector half of the task with it - the module on
+site B, DetectObject of the module, then for D-Sub, IEC and BNC unplug, DetectObject of the
+port and the insert tree's Fallback (Reseat, re-detect, insert), with the failed_insertion
+fault on the first port - finished in 142.5 s simulated and 37.9 CPU s (port estimate errors
+0.22-0.29 mm), so the time goes elsewhere; not re-run whole (the 10 trials above had the CPU).
+``cpu_limit_s`` and ``profile`` stop such a trial and write where its CPU time went.
 """
 
 from __future__ import annotations
