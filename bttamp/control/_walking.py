@@ -265,11 +265,22 @@ class WalkingConfig:
 # That set, 60 s at 2.0 m/s: WALKED (mean speed 2.005 m/s after 3 s, footsteps 2.22 / 3.60 cm
 # median / max, peak-to-valley 0.141 m/s, T 0.256 s, knees saturated in 2.6 / 2.5 % of ticks;
 # 263 CPU s): step_width=0.12 passivity_stance_leg_ff=true passivity_stance_foot_kp=200
-# passivity_stance_foot_kd=4 (scripts/walk_passivity_cplant.py --set ...). Not the default:
-# 0-1.5 m/s with it are not yet measured for 60 s.
+# passivity_stance_foot_kd=4 (scripts/walk_passivity_cplant.py --set ...), the passivity
+# default since: 0 / 0.5 / 1.0 / 1.5 m/s with it walked 60 s too (speed error +0.0004 /
+# +0.0027 / +0.0040 / +0.0039 m/s, footsteps median 0.02 / 0.14 / 0.40 / 1.01 cm, max 0.04 /
+# 0.14 / 0.56 / 1.36, peak-to-valley 0.129 / 0.101 / 0.106 / 0.134 m/s, left knee saturated
+# in 8.7 / 6.0 / 3.3 / 5.3 % of ticks; 333 CPU s). Which of the three parts is needed is not
+# measured (no ablation).
 LAW_DEFAULTS: dict[str, dict] = {
     "pd": {},
-    "passivity": {"step_period": 0.3, "max_step": 0.8},
+    "passivity": {
+        "step_period": 0.3,
+        "max_step": 0.8,
+        "step_width": 0.12,
+        "passivity_stance_leg_ff": True,
+        "passivity_stance_foot_kp": 200.0,
+        "passivity_stance_foot_kd": 4.0,
+    },
 }
 
 
