@@ -13,7 +13,13 @@ from bttamp.control._env import (
     turn_command,
     walk_record,
 )
-from bttamp.control._footstep import alip_desired_momentum, alip_footstep, heuristic_footstep
+from bttamp.control._footstep import (
+    alip_desired_momentum,
+    alip_footstep,
+    alip_footstep_curve,
+    alip_step_time,
+    heuristic_footstep,
+)
 from bttamp.control._indices import CassieIndices, cassie_indices
 from bttamp.control._kinematics import CassieKinematics, cassie_kinematics
 from bttamp.control._metrics import (
@@ -38,7 +44,18 @@ from bttamp.control._passivity import (
     qpos_rate_fn,
     reduced_model_rate,
 )
-from bttamp.control._primitive import *  # noqa: F403 - primitive tracking, see its __all__
+from bttamp.control._primitive import (
+    PrimitiveConfig,
+    PrimitiveController,
+    PrimitiveReference,
+    PrimitiveState,
+    com_clock,
+    make_primitive_controller,
+    outputs_of_data,
+    primitive_outputs,
+    reference_at,
+    reference_at_com,
+)
 from bttamp.control._reduced import ReducedModel, constraint_map, dof_partition, reduced_model
 from bttamp.control._swing import SwingReference, bezier, swing_reference
 from bttamp.control._walking import (
@@ -68,6 +85,8 @@ __all__ = [
     "WalkingEnv",
     "alip_desired_momentum",
     "alip_footstep",
+    "alip_footstep_curve",
+    "alip_step_time",
     "command_policy",
     "ramp_command",
     "stand_walk_stand_command",
@@ -99,4 +118,14 @@ __all__ = [
     "reduced_model_rate",
     "swing_reference",
     "virtual_outputs",
+    "PrimitiveConfig",
+    "PrimitiveReference",
+    "PrimitiveState",
+    "PrimitiveController",
+    "primitive_outputs",
+    "outputs_of_data",
+    "reference_at",
+    "reference_at_com",
+    "com_clock",
+    "make_primitive_controller",
 ]

@@ -52,9 +52,12 @@ def test_swing_foot_is_mid_swing_at_both_apexes(ows_problem, nominal, nominal_so
 
 def test_repr_without_swing_apex_is_the_old_fingerprint():
     """Gait-library sweeps are fingerprinted by repr(OWSConfig): off, the three swing-apex
-    fields are left out (the repr the dataclass made before they existed), on, all are in."""
+    fields are left out (the repr the dataclass made before they existed), on, all are in;
+    later fields at their pre-existing value (``_ows._OLD_DEFAULTS``) are left out too."""
     off = OWSConfig(swing_apex=False)
-    names = [f.name for f in dataclasses.fields(off) if not f.name.startswith("swing_apex")]
+    old = {k for k, v in _ows._OLD_DEFAULTS.items() if getattr(off, k) == v}
+    names = [f.name for f in dataclasses.fields(off)
+             if not f.name.startswith("swing_apex") and f.name not in old]  # fmt: skip
     expected = "OWSConfig(" + ", ".join(f"{n}={getattr(off, n)!r}" for n in names) + ")"
     assert repr(off) == expected
     on = repr(OWSConfig())
