@@ -50,7 +50,7 @@ def _controller_tick(model, config, dt):
 @pytest.fixture(scope="module")
 def walk():
     model = build_model()
-    config = WalkingConfig(law="passivity", footstep="alip")
+    config = WalkingConfig.for_law("passivity", footstep="alip")  # LAW_DEFAULTS included
     tick, cs, d = _controller_tick(model, config, SUBSTEPS * model.opt.timestep)
     n = int(round(SECONDS / (SUBSTEPS * model.opt.timestep)))
     log = {k: [] for k in ("time", "height", "com_vel", "ctrl", "sat_count", "steps")}
