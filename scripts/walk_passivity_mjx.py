@@ -20,6 +20,12 @@ compile), ``--seconds 60 --set step_period=0.3 max_step=0.8``, passivity_base_ra
 Saturated ticks of 120k: knees 15k each at 0.5 m/s, 3k at 1.0 m/s (right after
 touch-down); after a fall the counts keep running.
 
+Measured (session 5, CPU here, 321 s CPU / 323 s wall with the compile, ``--speeds 0 0.5 1.0 1.5
+2.0 --seconds 60 --settle 3``, the session-5 passivity defaults): no fall at any speed; speed
+error +0.0003 / +0.0028 / +0.0038 / +0.0040 / +0.0052 m/s, footsteps 0.03/0.07, 0.13/0.13,
+0.42/0.56, 1.11/1.46, 2.36/3.88 cm (median/max), peak-to-valley 0.119 / 0.092 / 0.102 / 0.127 /
+0.141 m/s (results/walk_passivity/s5_mjx_60s.json).
+
 On a GPU: ``scripts/gpu_run.sh python3 scripts/walk_passivity_mjx.py --speeds 0.5 1.0 1.5 2.0
 --seconds 60 --out walk_passivity/s4_60s.json`` (writes under ``$OUT`` when it is set; batch-1
 MJX Cassie steps at ~820/s on an H100, benchmarks/RESULTS.md, so 60 s is ~150 s of physics

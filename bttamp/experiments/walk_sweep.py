@@ -15,6 +15,14 @@ passivity) are one override away, e.g. on a GPU
 Measured (session 2, CPU default, 183 s CPU): PD walked 5 s at 1.0/1.5/2.0 m/s (mean speed
 0.89/1.19/1.51 over t > ramp + 1 s, the speed integral still winding up); passivity walked
 at 1.0/1.5 (0.88/1.26) and fell at 2.0 m/s after 3.1 s.
+
+Measured (session 5, CPU here, 280 s wall, ``speeds=[0.5,1.0,1.5,2.0] duration_s=10
+chunk_s=5``, the session-5 defaults, initial joint noise 0.01 rad): PD walked 0.5 / 1.5 and fell
+at 1.0 (4.5 s) and 2.0 m/s (3.6 s); passivity walked 0.5 / 1.0 / 1.5 and fell at 2.0 m/s (4.2 s),
+although both walk those speeds 60 s from the noiseless home pose (``scripts/walk_passivity_mjx.py``;
+PD 1.0 m/s from seed 0 here walked, chunked and unchunked alike): the gaits are sensitive to
+the start. ``chunk_s`` runs the rollout in chunks of one compile and writes
+``per_robot_partial.csv`` after each (a cut GPU run keeps its chunks).
 """
 
 from __future__ import annotations
