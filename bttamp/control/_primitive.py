@@ -57,13 +57,13 @@ from bttamp.control._indices import CassieIndices, cassie_indices
 from bttamp.control._kinematics import cassie_kinematics
 from bttamp.control._outputs import controlled_actuators, virtual_outputs
 from bttamp.control._reduced import (
-    constraint_map,
     dof_partition,
     loop_jacobian,
     reduced_model,
     spring_release,
 )
-from bttamp.control._walking import foot_in_contact
+from bttamp.control._walking import _TORSO_SLOTS as _TORSO
+from bttamp.control._walking import _wrap, foot_in_contact, output_errors
 
 __all__ = [
     "PrimitiveConfig",
@@ -78,8 +78,6 @@ __all__ = [
     "make_primitive_controller",
 ]
 
-_TORSO = jnp.array([True, False, True, False, False, False, False, False, False])
-_STANCE_LEG = jnp.arange(9) == 3
 _YAW = (1, 5)  # hip-yaw slots (angles, wrapped)
 
 
@@ -169,10 +167,6 @@ class PrimitiveController(NamedTuple):
     init: Callable[[PrimitiveReference], PrimitiveState]
     step: Callable[[PrimitiveState, mjx.Data, PrimitiveReference], tuple[jax.Array, PrimitiveState]]
     indices: CassieIndices
-
-
-def _wrap(a):
-    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
 
 
 def primitive_outputs(
@@ -328,13 +322,9 @@ def make_primitive_controller(
         if cfg.springs == "none":  # motor side: springs relaxed (the TO's rigid leg, sagging)
             dq = spring_release(idx, data, loop_jacobian(idx, data))
             y = y + jnp.where(_TORSO, 0.0, out.jac @ dq)
-        e = _wrap_yaw(y - y_d)  # eq. 3.9
-        jy = out.jac @ constraint_map(idx, kin, data, st, perm)  # (9, 9) on the stance manifold
-        rate_full = out.jac @ data.qvel
-        rate_motor = jy @ data.qvel[perm[:9]]
-        de = jnp.where(_TORSO | _STANCE_LEG, rate_full, rate_motor) - dy_d
-        jtj = jy.T @ jy + cfg.ik_damping * jnp.eye(9)
-        solve = lambda v: jnp.linalg.solve(jtj, jy.T @ v)  # noqa: E731
+        e, de, _, _, _, solve = output_errors(
+            idx, kin, data, y, out.jac, y_d, dy_d, st, perm, cfg.ik_damping
+        )  # eq. 3.9
         tau = -kp * solve(e) - kd * solve(de)  # eq. 3.10 in joint space
         acts = controlled_actuators(idx, st)
         if need_red:

@@ -327,6 +327,28 @@ def _wrap(a):
     return jnp.arctan2(jnp.sin(a), jnp.cos(a))
 
 
+def output_errors(idx, kin, data, y, jac, y_d, dy_d, stance, perm, ik_damping):
+    """Eq. 3.9 errors of the Table 3.1 outputs and their map to the controlled joints.
+
+    Output rates: the torso and the stance leg length from the full ``J qvel`` (pelvis rate,
+    IMU), the other legs from the motor velocities through the rigid stance-manifold map
+    (spring oscillations kept out of the D term). Hip-yaw errors are wrapped to (-pi, pi].
+
+    Returns:
+      (e (9,), de (9,), jy (9, 9) output Jacobian on the stance manifold, tmap (the
+      ``constraint_map``), rate_full (9,) ``J qvel``, solve: v -> damped ``jy`` least squares).
+    """
+    e = y - y_d
+    e = e.at[1].set(_wrap(e[1])).at[5].set(_wrap(e[5]))
+    tmap = constraint_map(idx, kin, data, stance, perm)
+    jy = jac @ tmap
+    rate_full = jac @ data.qvel
+    rate_motor = jy @ data.qvel[perm[:9]]
+    de = jnp.where(_TORSO_SLOTS | _STANCE_LEG_SLOT, rate_full, rate_motor) - dy_d
+    jtj = jy.T @ jy + ik_damping * jnp.eye(9)
+    return e, de, jy, tmap, rate_full, lambda v: jnp.linalg.solve(jtj, jy.T @ v)
+
+
 def pelvis_yaw_rate(rot: jax.Array, omega_body: jax.Array) -> jax.Array:
     """() d/dt atan2(R_10, R_00) (rad/s) of a body with orientation ``rot`` (3, 3) turning at
     ``omega_body`` (3,) rad/s in its own frame (MuJoCo's free-joint qvel[3:6]).
@@ -559,17 +581,9 @@ def make_walking_controller(
             dq = spring_release(idx, data, loop_jacobian(idx, data))
             out = out._replace(y=out.y + jnp.where(_TORSO_SLOTS, 0.0, out.jac @ dq))
         y_d, dy_d, ddy_d = desired_outputs(state, kin, data, command, target)
-        e = out.y - y_d  # eq. 3.9
-        e = e.at[1].set(_wrap(e[1])).at[5].set(_wrap(e[5]))
-        tmap = constraint_map(idx, kin, data, st, perm)
-        jy = out.jac @ tmap  # (9, 9) output Jacobian on the stance manifold
-        # Output rates: the torso from the pelvis rate (IMU), the legs from the motor
-        # velocities through the rigid map (spring oscillations kept out of the D term).
-        rate_full = out.jac @ data.qvel
-        rate_motor = jy @ data.qvel[perm[:9]]
-        de = jnp.where(_TORSO_SLOTS | _STANCE_LEG_SLOT, rate_full, rate_motor) - dy_d
-        jtj = jy.T @ jy + cfg.ik_damping * jnp.eye(9)
-        solve = lambda v: jnp.linalg.solve(jtj, jy.T @ v)  # noqa: E731
+        e, de, jy, tmap, rate_full, solve = output_errors(
+            idx, kin, data, out.y, out.jac, y_d, dy_d, st, perm, cfg.ik_damping
+        )  # eq. 3.9
         e_q, de_q = solve(e), solve(de)
         mass_matrix = mjx.full_m(mx, data)
         if cfg.law == "pd":
