@@ -56,6 +56,7 @@ from bttamp.control import (
     cassie_indices,
     cassie_kinematics,
     make_walking_controller,
+    state_data,
 )
 from bttamp.sim import cassie_constants as names
 from bttamp.sim.cassie_model import build_model
@@ -122,9 +123,7 @@ def main():
     dx0 = mjx.put_data(model, d0)
 
     def tick(cs, qpos, qvel, t, vx):
-        dx = dx0.replace(qpos=qpos, qvel=qvel, time=t)
-        dx = mjx.crb(mx, mjx.com_pos(mx, mjx.kinematics(mx, dx)))
-        dx = mjx.rne(mx, mjx.passive(mx, mjx.com_vel(mx, dx)))
+        dx = state_data(mx, dx0, qpos, qvel, t)
         raw, cs = ctl.step(cs, dx, WalkCommand(jnp.stack([vx, 0.0]), jnp.zeros(())))
         kin = cassie_kinematics(ctl.indices, dx)
         # Lateral/sagittal ALIP state about the stance contact (world frame, heading 0):

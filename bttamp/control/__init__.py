@@ -43,6 +43,7 @@ from bttamp.control._passivity import (
     position_data,
     qpos_rate_fn,
     reduced_model_rate,
+    state_data,
 )
 from bttamp.control._primitive import (
     PrimitiveConfig,
@@ -113,6 +114,7 @@ __all__ = [
     "peak_to_valley",
     "passivity_torque",
     "position_data",
+    "state_data",
     "qpos_rate_fn",
     "reduced_model",
     "reduced_model_rate",

@@ -73,6 +73,19 @@ def position_data(mx: mjx.Model, d: mjx.Data, qpos: jax.Array) -> mjx.Data:
     return mjx.crb(mx, mjx.com_pos(mx, mjx.kinematics(mx, d)))
 
 
+def state_data(
+    mx: mjx.Model, d: mjx.Data, qpos: jax.Array, qvel: jax.Array, time: jax.Array
+) -> mjx.Data:
+    """``d`` at (qpos, qvel, time) with every field the walking controllers read recomputed.
+
+    :func:`position_data`, then ``mjx.com_vel``, ``mjx.passive`` and ``mjx.rne`` (cvel,
+    qfrc_passive, qfrc_bias): the controller's view of a state stepped elsewhere, e.g. by C
+    MuJoCo (a jitted controller on a C plant).
+    """
+    d = position_data(mx, d.replace(qvel=qvel, time=time), qpos)
+    return mjx.rne(mx, mjx.passive(mx, mjx.com_vel(mx, d)))
+
+
 def reduced_model_rate(
     idx: CassieIndices,
     mx: mjx.Model,
@@ -179,6 +192,7 @@ __all__ = [
     "measured_base_output_rates",
     "passivity_torque",
     "position_data",
+    "state_data",
     "qpos_rate_fn",
     "reduced_model_rate",
 ]

@@ -439,7 +439,12 @@ def _make_c_plant_chunk_fn(cfg: Config):
     import mujoco
     from mujoco import mjx
 
-    from bttamp.control import WalkCommand, cassie_kinematics, make_walking_controller
+    from bttamp.control import (
+        WalkCommand,
+        cassie_kinematics,
+        make_walking_controller,
+        state_data,
+    )
     from bttamp.sim import cassie_constants as names
     from bttamp.sim.cassie_model import build_model
 
@@ -460,9 +465,7 @@ def _make_c_plant_chunk_fn(cfg: Config):
     mass = float(np.sum(model.body_mass))
 
     def full(qpos, qvel, t):
-        dx = dx0.replace(qpos=qpos, qvel=qvel, time=t)
-        dx = mjx.crb(mx, mjx.com_pos(mx, mjx.kinematics(mx, dx)))
-        return mjx.rne(mx, mjx.passive(mx, mjx.com_vel(mx, dx)))
+        return state_data(mx, dx0, qpos, qvel, t)
 
     def tick(cs, qpos, qvel, t, speed):
         dx = full(qpos, qvel, t)

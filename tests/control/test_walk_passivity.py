@@ -16,7 +16,13 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from bttamp.control import WalkCommand, WalkingConfig, cassie_kinematics, make_walking_controller
+from bttamp.control import (
+    WalkCommand,
+    WalkingConfig,
+    cassie_kinematics,
+    make_walking_controller,
+    state_data,
+)
 from bttamp.sim import cassie_constants as names
 from bttamp.sim.cassie_model import build_model
 
@@ -36,9 +42,7 @@ def _controller_tick(model, config, dt):
 
     @jax.jit
     def tick(cs, qpos, qvel, time, vx):
-        dx = dx0.replace(qpos=qpos, qvel=qvel, time=time)
-        dx = mjx.crb(mx, mjx.com_pos(mx, mjx.kinematics(mx, dx)))
-        dx = mjx.rne(mx, mjx.passive(mx, mjx.com_vel(mx, dx)))
+        dx = state_data(mx, dx0, qpos, qvel, time)
         ctrl, cs = ctl.step(cs, dx, WalkCommand(jnp.stack([vx, 0.0]), jnp.zeros(())))
         return ctrl, cs, cassie_kinematics(ctl.indices, dx).com_vel
 
