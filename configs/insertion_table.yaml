@@ -4,6 +4,7 @@
 experiment: insertion_table
 run: default
 categories: [dsub, iec, bnc, rj45, hdmi]
+run_categories: []      # run only these ([]: all); the sampler draws every category: same trials
 trials: 50              # per category (thesis: 50)
 variants: [0, 2, 4, 6, 8]
 position_error: 0.5     # x connector diagonal (thesis: 50 %)

@@ -149,10 +149,90 @@ def xmlschema_fallback() -> None:
 
 
 def _load(path, done) -> None:
-    if path.is_file():
-        for line in path.read_text().splitlines():
+    """Adds the outcomes of ``path`` (``<plant>_trials.jsonl``: one JSON line per ended trial)
+    to ``done`` under (category, index); a later line of a trial replaces an earlier one. A
+    last line cut mid-write (a run killed while it wrote) is skipped with a note: that trial
+    has not ended there. Any other line that is not a trial raises, naming file and line."""
+    if not path.is_file():
+        return
+    text = path.read_text()
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
+        try:
             r = json.loads(line)
-            done[(r["category"], r["index"])] = r["outcome"]
+            key, o = (r["category"], r["index"]), r["outcome"]
+        except (json.JSONDecodeError, KeyError, TypeError) as e:
+            if i == len(lines) - 1 and not text.endswith("\n"):
+                print(f"{path}:{i + 1}: last line cut mid-write, skipped", flush=True)
+                continue
+            raise ValueError(
+                f"{path}:{i + 1}: not a trial line ({type(e).__name__}: {e})"
+            ) from None
+        done[key] = o
+
+
+def _repair(path) -> None:
+    """Cuts a last line left without its newline (a run killed mid-write) off ``path``, so the
+    lines this run appends start on a line of their own."""
+    if path.is_file():
+        text = path.read_text()
+        if text and not text.endswith("\n"):
+            path.write_text(text[: text.rfind("\n") + 1])
+
+
+SAMPLER_KEYS = ("seed", "categories", "trials", "variants", "position_error", "angle_error_deg")
+POLICY_KEYS = ("strategy", "search_pitch", "search_speed", "timeout", "phase_params")
+
+
+def check_import_dirs(cfg) -> None:
+    """Raises unless every folder of ``cfg.import_dirs`` exists and, where it holds a run's
+    ``config.yaml``, that run drew the same trials (``SAMPLER_KEYS``) with the same policy
+    (``POLICY_KEYS``) as ``cfg``: outcomes are matched by (category, index) alone, so another
+    seed or error draw would compare different trials. Folders without a ``config.yaml``
+    (``benchmarks/insertion_mjx_seed0``) are taken as they are."""
+    import pathlib
+
+    import yaml
+
+    for d in cfg.import_dirs:
+        folder = pathlib.Path(d)
+        if not folder.is_dir():
+            raise FileNotFoundError(f"insertion_mjx import_dirs: {d} is not a folder")
+        if not (folder / "config.yaml").is_file():
+            continue
+        tc = yaml.safe_load((folder / "config.yaml").read_text())
+        for key in SAMPLER_KEYS + POLICY_KEYS:
+            if key in tc and tc[key] != getattr(cfg, key):
+                raise ValueError(f"insertion_mjx import_dirs: {d}/config.yaml has {key} = "
+                                 f"{tc[key]!r}, this run {getattr(cfg, key)!r}: not the same "
+                                 "trials")  # fmt: skip
+
+
+def progress_summary(cfg) -> dict:
+    """Per MJX rollout of every ``cfg.import_dirs`` folder with a ``mjx_progress.jsonl`` (a
+    GPU or CPU run, finished or cut): its last chunk's trials ended, simulated s, rollout
+    wall s and chunks, as metrics ``imported/<folder name>/<rollout>/<key>`` (a resumed
+    rollout's wall s restarts at its resume; its chunks count on)."""
+    import pathlib
+
+    out = {}
+    for d in cfg.import_dirs:
+        path = pathlib.Path(d) / "mjx_progress.jsonl"
+        if not path.is_file():
+            continue
+        last, n = {}, {}
+        for line in path.read_text().splitlines():
+            try:
+                p = json.loads(line)
+            except json.JSONDecodeError:  # a line cut mid-write
+                continue
+            last[p["rollout"]] = p
+            n[p["rollout"]] = n.get(p["rollout"], 0) + 1
+        for r, p in last.items():
+            pre = f"imported/{pathlib.Path(d).name}/{r}"
+            out |= {f"{pre}/ended": p["ended"], f"{pre}/t_sim": p["t_sim"],
+                    f"{pre}/total_s": p["total_s"], f"{pre}/chunks": n[r]}  # fmt: skip
+    return out
 
 
 def _resumable(cfg, out, plant, trials, fn, start=None) -> None:
@@ -171,6 +251,7 @@ def _resumable(cfg, out, plant, trials, fn, start=None) -> None:
     for d in cfg.import_dirs:
         _load(pathlib.Path(d) / f"{plant}_trials.jsonl", done)
     own = {}
+    _repair(path)
     _load(path, own)
     with path.open("a") as f:
         for key, o in done.items():  # imported outcomes are copied in: a merged run holds all
@@ -298,6 +379,7 @@ def _stats(rows, cat, plant, phase):
 
 def run(cfg: Config, out: RunDir) -> dict:
     xmlschema_fallback()
+    check_import_dirs(cfg)
     import jax
 
     from bttamp.manipulation.skills.insertion_contact import diagonal, phase_params
@@ -347,7 +429,22 @@ def run(cfg: Config, out: RunDir) -> dict:
     if cfg.mjx:
         metrics.update(_run_mjx(cfg, out, policy, phase, trials, MjxBatch))
 
+    metrics.update(progress_summary(cfg))
     _import_rest(cfg, trials)
+    return tables(cfg, trials, out, metrics)
+
+
+def tables(cfg, trials, out, metrics) -> dict:
+    """Writes ``trials.csv`` (per trial: errors, each plant's phases and final phase),
+    ``table_5_4.csv`` (per category and phase: each plant's n, success, Wilson 95 %, mean
+    cumulative s, beside the thesis) and ``agreement.csv`` (per pair of plants and category:
+    trials on both, how many agree - same removal outcome and same final phase - and those
+    that differ) into ``out`` from the outcomes in ``trials`` (``trial[plant]``; a trial a
+    plant never ended, e.g. in a cut rollout, simply lacks it: it counts in no table of that
+    plant); adds per-category/plant/phase success and time and the agreement fractions to
+    ``metrics``, prints the tables, and returns ``metrics``."""
+    from bttamp.sim.arm_connectors import connector_variants
+
     rows = {k: [] for k in ("category", "variant", "dx_mm", "dy_mm", "dyaw_deg")}
     plants = [p for p in ("host", "mjx", "phases") if any(p in t for t in trials)]
     for p in plants:

@@ -54,6 +54,7 @@ THESIS = {  # Table 5.4: (time s, success %) per phase, None = N/A
 class Config(ExperimentConfig):
     experiment: Literal["insertion_table"] = "insertion_table"
     categories: list[str] = ["dsub", "iec", "bnc", "rj45", "hdmi"]
+    run_categories: list[str] = []  # run only these ([]: all): the trials of the full table
     trials: int = 5  # per category (thesis: 50)
     variants: list[int] = [0, 2, 4, 6, 8]  # connector variant indices (0..9), cycled
     position_error: float = 0.5  # fraction of the connector diagonal (thesis: 50 %)
@@ -76,7 +77,9 @@ def _error(rng, diag, pos_frac, ang):
     return np.r_[r * math.cos(phi), r * math.sin(phi), 0.0, rng.uniform(-ang, ang, 3)]
 
 
-def _trials(cfg, cat, n, pos_frac, ang_deg, rng):
+def _trials(cfg, cat, n, pos_frac, ang_deg, rng, run=True):
+    """Draws ``n`` trials of ``cat`` from ``rng`` (variant, error) and runs them; ``run=False``
+    only draws (the same draws), so the categories after it get the full table's trials."""
     from bttamp.manipulation.skills.insertion_contact import diagonal
     from bttamp.manipulation.skills.insertion_phases import SearchConfig
     from bttamp.manipulation.skills.insertion_trial import run_trial
@@ -92,6 +95,8 @@ def _trials(cfg, cat, n, pos_frac, ang_deg, rng):
     for k in range(n):
         g = connector_variants(cat)[cfg.variants[k % len(cfg.variants)]]
         err = _error(rng, diagonal(g), pos_frac, math.radians(ang_deg))
+        if not run:
+            continue
         out.append(
             (
                 g.name,
@@ -120,8 +125,15 @@ def run(cfg: Config, out: RunDir) -> dict:
     cols = ("category", "phase", "n", "success", "ci95_lo", "ci95_hi", "time_s", "median_s",
             "thesis")  # fmt: skip
     table, metrics = {k: [] for k in cols}, {}
+    if bad := [c for c in cfg.run_categories if c not in cfg.categories]:
+        raise ValueError(f"insertion_table run_categories {bad}: not in categories "
+                         f"{cfg.categories}")  # fmt: skip
     for cat in cfg.categories:
-        res = _trials(cfg, cat, cfg.trials, cfg.position_error, cfg.angle_error_deg, rng)
+        skip = bool(cfg.run_categories) and cat not in cfg.run_categories
+        res = _trials(cfg, cat, cfg.trials, cfg.position_error, cfg.angle_error_deg, rng,
+                      run=not skip)  # fmt: skip
+        if skip:  # drawn, not run: the run categories keep their trials of the full table
+            continue
         for name, err, r in res:
             for key, v in zip(("category", "variant", "dx_mm", "dy_mm", "dyaw_deg", "jams", "misses"),
                               (cat, name, err[0] * 1e3, err[1] * 1e3, math.degrees(err[5]), r.jams,
