@@ -37,6 +37,7 @@ import numpy as np  # noqa: E402
 
 FULL = pathlib.Path("results/gait_library/full/candidates.csv")
 FULL_S4 = pathlib.Path("results/gait_library/full_s4/candidates.csv")
+FULL_S5 = pathlib.Path("results/gait_library/full_s5/candidates.csv")
 INFEASIBLE = (29, 190, 511, 700)  # stall stops of the full run (positions in solving order)
 
 
@@ -56,6 +57,17 @@ def sample_s5(rows) -> list[int]:
     spread = lambda idx, n: [int(idx[int(k)]) for k in np.linspace(0, len(idx) - 1, n)]
     return sorted(spread(np.flatnonzero(feas & ~ok), 16) + spread(np.flatnonzero(feas & ok), 16)
                   + spread(np.flatnonzero(~feas), 8))  # fmt: skip
+
+
+def sample_s6(rows) -> list[int]:
+    """Session 6's sample of 40 (of ``results/gait_library/full_s5``): its 10 solver-feasible
+    candidates that failed the MuJoCo re-check (all self-collision dips between the checked
+    points), 20 that passed and 10 stall stops, the last two evenly spaced in solving order."""
+    feas = np.array([r["feasible"] == "True" for r in rows])
+    ok = np.array([r["check_passed"] == "True" for r in rows])
+    spread = lambda idx, n: [int(idx[int(k)]) for k in np.linspace(0, len(idx) - 1, n)]
+    return sorted(spread(np.flatnonzero(feas & ~ok), 10) + spread(np.flatnonzero(feas & ok), 20)
+                  + spread(np.flatnonzero(~feas), 10))  # fmt: skip
 
 
 def _class(r) -> str:
@@ -90,14 +102,15 @@ def main(argv=None) -> dict:
     ap.add_argument("--rows", type=int, nargs="*", help="these solving-order positions instead")
     ap.add_argument(
         "--ref",
-        choices=("s3", "s4"),
+        choices=("s3", "s4", "s5"),
         default="s4",
-        help="s4: sample_s5 of full_s4 (default); s3: sample of full (session 3)",
+        help="s4: sample_s5 of full_s4 (default); s5: sample_s6 of full_s5; s3: sample of full "
+        "(session 3)",
     )
     ap.add_argument("--json", default="", help="also write the summary here")
     a = ap.parse_args(argv)
-    rows = list(csv.DictReader((FULL_S4 if a.ref == "s4" else FULL).open()))
-    cfg = Config(crossed_limit=-1, wide_limit=-1, swing_apex=a.ref == "s4")
+    rows = list(csv.DictReader({"s3": FULL, "s4": FULL_S4, "s5": FULL_S5}[a.ref].open()))
+    cfg = Config(crossed_limit=-1, wide_limit=-1, swing_apex=a.ref != "s3")
     cands = candidates(cfg)
     assert len(cands) == len(rows), "the full run's candidate list changed"
     extra = tuple((k, _value(v)) for k, v in (s.split("=", 1) for s in a.ipopt))
@@ -110,28 +123,34 @@ def main(argv=None) -> dict:
     prob.solver("left")
     build = time.process_time() - c0
     print(f"build {build:.1f} CPU s; config {fields} ipopt {dict(extra)}", flush=True)
-    keys = ("cpu", "iter", "agree", "feasible", "passed", "hess", "jac", "drift", "cls")
+    keys = ("cpu", "iter", "agree", "feasible", "passed", "hess", "jac", "drift", "margin", "cost",
+            "cls")  # fmt: skip
     out = {k: [] for k in keys}
-    picks = a.rows if a.rows else (sample_s5(rows) if a.ref == "s4" else sample(rows))[: a.n]
+    pick = {"s3": sample, "s4": sample_s5, "s5": sample_s6}[a.ref]
+    picks = a.rows if a.rows else pick(rows)[: a.n]
+    traces = {}
     for i in picks:
         tr = cands[i].transition
         c0 = time.process_time()
         sol = prob.solve(tr)
         cpu = time.process_time() - c0
         st = prob.solver(tr.stance)[0].stats()
+        cb = prob._callbacks.get((tr.stance, False))
+        traces[i] = list(cb.trace) if cb is not None else []  # largest violation per iteration
         hess, jac = st.get("t_proc_nlp_hess_l", 0.0), st.get("t_proc_nlp_jac_g", 0.0)
         ref = rows[i]["feasible"] == "True"
-        passed, drift, why = False, np.nan, ""
+        passed, drift, margin, why = False, np.nan, np.nan, ""
         if sol.feasible:  # recheck_library's gate (not timed)
             ck = verify_solution(prob, tr, sol, dense=40)
             passed = (all(ck[k] <= 1e-3 for k in RECHECKS) and ck["collision_margin"] >= -1e-3
                       and ck["torque_excess"] <= 1e-3)  # fmt: skip
-            drift = ck["stance_drift"]
+            drift, margin = ck["stance_drift"], ck["collision_margin"]
             why = "" if passed else " ".join(
                 f"{k}={ck[k]:.2g}" for k in (*RECHECKS, "collision_margin") if
                 (ck[k] < -1e-3 if k == "collision_margin" else ck[k] > 1e-3))  # fmt: skip
         for k, v in zip(keys, (cpu, sol.iterations, sol.feasible == ref, sol.feasible, passed,
-                               hess, jac, drift, _class(rows[i])), strict=True):  # fmt: skip
+                               hess, jac, drift, margin, sol.cost if sol.feasible else np.nan,
+                               _class(rows[i])), strict=True):  # fmt: skip
             out[k].append(v)
         print(f"{i:4d} {_class(rows[i]):10} {sol.feasible!s:5} pass {passed!s:5} "
               f"it {sol.iterations:3d} cpu {cpu:5.2f} hess {hess:4.2f} jac {jac:4.2f} "
@@ -143,6 +162,7 @@ def main(argv=None) -> dict:
         "iterations_mean": float(np.mean(out["iter"])), "agree": int(np.sum(out["agree"])),
         "feasible": int(np.sum(out["feasible"])), "passed": int(np.sum(out["passed"])),
         "hess_s": float(np.sum(out["hess"])), "jac_s": float(np.sum(out["jac"])),
+        "min_collision_margin_m": float(np.nanmin(out["margin"] + [np.inf])),
         "load_start": load0, "load": os.getloadavg(), "build_cpu_s": build,
     }  # fmt: skip
     for c in ("passed", "failed", "infeasible"):  # by the reference run's verdict
@@ -152,7 +172,7 @@ def main(argv=None) -> dict:
             res[f"{c}_cpu_mean_s"] = float(cpu[m].mean())
             res[f"{c}_feasible"] = int(np.sum(np.array(out["feasible"])[m]))
             res[f"{c}_passed"] = int(np.sum(np.array(out["passed"])[m]))
-    if a.ref == "s4" and not a.rows:  # per-class means weighted by the full run's class sizes
+    if a.ref != "s3" and not a.rows:  # per-class means weighted by the full run's class sizes
         full = np.array([_class(r) for r in rows])
         w = {c: int((full == c).sum()) for c in ("passed", "failed", "infeasible")}
         if all(f"{c}_n" in res for c in w):
@@ -160,7 +180,12 @@ def main(argv=None) -> dict:
             res["weighted_cpu_per_candidate_s"] = float(est)
     print(res, flush=True)
     if a.json:
-        pathlib.Path(a.json).write_text(json.dumps(res, indent=1))
+        per = {
+            "rows": picks,
+            **{k: [x if isinstance(x, str) else float(x) for x in v] for k, v in out.items()},
+            "traces": [traces[i] for i in picks],
+        }
+        pathlib.Path(a.json).write_text(json.dumps({**res, "per_candidate": per}, indent=1))
     return res
 
 

@@ -242,11 +242,18 @@ class OWSConfig:
     # eq. 3.7 also at this many points inside each gap between stage points (on the Hermite
     # cubic of the knots, the curve the dense re-check samples); 3 -> every 1/8 of an interval
     collision_substeps: int = 3
+    # the same in the OWS's last interval (domain 2, ending at the end apex) where it differs
+    # (-1: collision_substeps): every self-collision dip of the session-5 full run lay there
+    # (s = 0.83-0.96 of that interval, 3-28 mm deep, 0.1 of the interval wide; session 6)
+    collision_substeps_end: int = -1
     tol: float = 1e-3  # IPOPT tol, as in the thesis
     # "optimal": IPOPT's own test (KKT error < tol, the thesis' setting); "feasible": stop as
     # soon as two successive iterates satisfy every constraint to constr_viol_tol and the cost
     # changes by less than obj_change_tol (relative) - a feasible, not a converged, Sum |u|^2
-    # (module docstring: 13-34 instead of 85-270 iterations, cost 1.5-2.6x the optimum)
+    # (module docstring: 13-34 instead of 85-270 iterations, cost 1.5-2.6x the optimum);
+    # "first_feasible": stop at the first iterate that satisfies every constraint to
+    # constr_viol_tol (no complementarity or cost-change test: the stall stops of session 5
+    # had reached such iterates and walked away from them, module docstring, session 6)
     termination: str = "optimal"
     obj_change_tol: float = 1e-2  # relative cost change per iteration ("feasible" only)
     # give up when, after stall_iter iterations, a constraint is still violated by more than
@@ -309,16 +316,18 @@ class OWSConfig:
             raise ValueError("OWSConfig.n_intervals must be >= 2")
         if self.collision_substeps < 0:
             raise ValueError("OWSConfig.collision_substeps must be >= 0")
+        if self.collision_substeps_end < -1:
+            raise ValueError("OWSConfig.collision_substeps_end must be >= 0 (or -1: "
+                             "collision_substeps)")  # fmt: skip
         if self.stage_hessian not in ("graph", "blocks", "compiled"):
             raise ValueError(f"OWSConfig.stage_hessian: expected 'graph', 'blocks' or 'compiled', "
                              f"got {self.stage_hessian!r}")  # fmt: skip
         if self.stance_hold not in STANCE_HOLDS:
             raise ValueError(f"OWSConfig.stance_hold: expected one of {STANCE_HOLDS}, got "
                              f"{self.stance_hold!r}")  # fmt: skip
-        if self.termination not in ("optimal", "feasible"):
-            raise ValueError(
-                f"OWSConfig.termination: expected 'optimal' or 'feasible', got {self.termination!r}"
-            )
+        if self.termination not in TERMINATIONS:
+            raise ValueError(f"OWSConfig.termination: expected one of {TERMINATIONS}, got "
+                             f"{self.termination!r}")  # fmt: skip
         lo, hi = self.swing_apex_height
         if not 0 <= lo <= hi or min(self.swing_apex_box) <= 0:
             raise ValueError("OWSConfig.swing_apex_height: need 0 <= low <= high; "
@@ -337,8 +346,10 @@ class OWSConfig:
 _SWING_APEX_FIELDS = ("swing_apex", "swing_apex_height", "swing_apex_box")
 # fields added after sweeps were solved, at the value that reproduces those sweeps' NLP: left
 # out of the repr (the sweep fingerprint) at that value, so the old folders keep resuming
-_OLD_DEFAULTS = {"stance_hold": "knots", "max_soc": 4, "mumps_pivot_order": 7}
+_OLD_DEFAULTS = {"stance_hold": "knots", "max_soc": 4, "mumps_pivot_order": 7,
+                 "collision_substeps_end": -1}  # fmt: skip
 STANCE_HOLDS = ("knots", "midpoints", "midpoints+rods")
+TERMINATIONS = ("optimal", "feasible", "first_feasible")
 
 
 class Keyframe(NamedTuple):
@@ -388,11 +399,11 @@ class _StallStop(ca.Callback):
     def __init__(self, name: str, lbg, ubg, after: int, viol: float):
         ca.Callback.__init__(self)
         self.lbg, self.ubg, self.after, self.viol = np.asarray(lbg), np.asarray(ubg), after, viol
-        self.count, self.stopped = 0, False
+        self.count, self.stopped, self.trace = 0, False, []
         self.construct(name, {})
 
     def reset(self):
-        self.count, self.stopped = 0, False
+        self.count, self.stopped, self.trace = 0, False, []
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -418,12 +429,12 @@ class _StallStop(ca.Callback):
 
     def eval(self, arg):
         self.count += 1
-        if self.count > self.after:
-            g = np.asarray(arg[2]).ravel()
-            viol = float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0))
-            if viol > self.viol:
-                self.stopped = True
-                return [1]
+        g = np.asarray(arg[2]).ravel()
+        viol = float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0))
+        self.trace.append(viol)  # largest violation per iteration (benchmarks, early stops)
+        if self.count > self.after and viol > self.viol:
+            self.stopped = True
+            return [1]
         return [0]
 
 
@@ -515,7 +526,7 @@ class OWSProblem:
         z = ca.reshape(feet[2, :], 4, P)[sw : sw + 2, :]
         nlp.constrain(f"swing_height{j}", z, FOOT_RADIUS, np.inf)
         nlp.constrain(f"self_collision{j}", fns.collision.map(P)(Q), -np.inf, 0.0)  # eq. 3.7
-        between = self._between_knots(Q, V, h)
+        between = self._between_knots(Q, V, h, j)
         if between is not None:  # eq. 3.7 between the stage points
             n_b = between.shape[1]
             nlp.constrain(f"self_collision_between{j}", fns.collision.map(n_b)(between), -np.inf, 0)
@@ -523,28 +534,36 @@ class OWSProblem:
         cost = h * ca.sum2(ca.DM(w).T * ca.sum1((u / U_REF) ** 2))
         return dict(Q=Q, V=V, A=A, U=U, LC=LC, LL=LL, T=T, z=z, cost=cost)
 
-    def _between_knots(self, Q, V, h):
+    def _between_s(self, j: int, i: int) -> np.ndarray:
+        """Interval fractions s of the between-knot collision points of domain j, interval i:
+        ``collision_substeps`` evenly inside each gap between consecutive stage points
+        (``collision_substeps_end`` in domain 1's last interval, when >= 0)."""
+        c, tau = self.config, self.table.tau
+        n_sub = c.collision_substeps
+        if j == 1 and i == c.n_intervals - 1 and c.collision_substeps_end >= 0:
+            n_sub = c.collision_substeps_end
+        return np.concatenate(
+            [np.linspace(a, b, n_sub + 2)[1:-1] for a, b in zip(tau[:-1], tau[1:], strict=True)]
+        )
+
+    def _between_knots(self, Q, V, h, j: int = 0):
         """(nq, n) configurations on each interval's Hermite cubic between its stage points.
 
         The Hermite-Simpson state of an interval is the cubic with the knot values and slopes
-        (``hermite_interpolate``); its stage points sit at ``table.tau``. ``collision_substeps``
-        points are placed evenly inside each gap between consecutive stage points.
+        (``hermite_interpolate``); its stage points sit at ``table.tau``. The points sit at
+        ``_between_s`` (domain ``j``).
         """
-        n_sub, tau = self.config.collision_substeps, self.table.tau
-        if n_sub == 0:
-            return None
-        s = np.concatenate(
-            [np.linspace(a, b, n_sub + 2)[1:-1] for a, b in zip(tau[:-1], tau[1:], strict=True)]
-        )
-        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
-        h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+        tau = self.table.tau
         k = len(tau) - 1
         cols = []
         for i in range(self.config.n_intervals):
+            s = self._between_s(j, i)
+            h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+            h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
             q0, q1, v0, v1 = Q[:, i * k], Q[:, (i + 1) * k], V[:, i * k], V[:, (i + 1) * k]
             for c in range(s.size):
                 cols.append(h00[c] * q0 + h10[c] * h * v0 + h01[c] * q1 + h11[c] * h * v1)
-        return ca.horzcat(*cols)
+        return ca.horzcat(*cols) if cols else None
 
     def _foot_target(self, centre):
         """Contact rows (toe x, y, z, heel z, heel y) of a flat foot along +x at ``centre``."""
@@ -660,6 +679,15 @@ class OWSProblem:
                 "ipopt.acceptable_compl_inf_tol": 1e-2,
                 "ipopt.acceptable_obj_change_tol": c.obj_change_tol,
             })  # fmt: skip
+        if c.termination == "first_feasible":  # the first iterate within constr_viol_tol
+            opts.update({
+                "ipopt.acceptable_iter": 1,
+                "ipopt.acceptable_tol": 1e20,
+                "ipopt.acceptable_dual_inf_tol": 1e20,
+                "ipopt.acceptable_constr_viol_tol": c.constr_viol_tol,
+                "ipopt.acceptable_compl_inf_tol": 1e20,
+                "ipopt.acceptable_obj_change_tol": 1e20,
+            })  # fmt: skip
         if warm:  # start from a neighbour's primal-dual point, near the central path
             opts.update({
                 "ipopt.warm_start_init_point": "yes",
@@ -754,8 +782,8 @@ class OWSProblem:
         With ``jacobian``: the rows' Jacobian ``collision_q(q_s) A`` (a third of the graph's).
         """
         fns, c, tau = self.fns, self.config, self.table.tau
-        n_sub, N, k = c.collision_substeps, c.n_intervals, len(tau) - 1
-        if n_sub == 0:
+        N, k = c.n_intervals, len(tau) - 1
+        if not any(self._between_s(j, i).size for j in range(2) for i in range(N)):
             return ()
         if ("between", jacobian) in self._stage_hessians:
             return self._stage_hessians[("between", jacobian)]
@@ -779,24 +807,23 @@ class OWSProblem:
         if jacobian:
             Jq = ca.substitute(ca.jacobian(fns.collision(qt), qt), qt, qs)
             fn = ca.Function("ows_between_collision_jacobian", [z, cf], [Jq @ A])
-        s = np.concatenate(
-            [np.linspace(a, b, n_sub + 2)[1:-1] for a, b in zip(tau[:-1], tau[1:], strict=True)]
-        )
-        coef = np.stack([2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2,
-                         s**3 - s**2])  # fmt: skip
         idx = nlp.unpack(np.arange(sum(v[1].numel() for v in nlp._vars)))
         out = []
         for j in range(2):
             Q, V, Tj = idx[f"q{j}"], idx[f"v{j}"], idx[f"T{j}"].ravel()
             cols, data = [], []
             for i in range(N):
+                s = self._between_s(j, i)
+                coef = np.stack([2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s,
+                                 -2 * s**3 + 3 * s**2, s**3 - s**2])  # fmt: skip
                 zi = np.concatenate([Q[:, i * k], V[:, i * k], Q[:, (i + 1) * k],
                                      V[:, (i + 1) * k], Tj])  # fmt: skip
                 for m in range(s.size):
                     cols.append(zi)
                     data.append(coef[:, m])
-            out.append(StageBlock(f"self_collision_between{j}", fn, np.stack(cols, axis=1),
-                                  np.stack(data, axis=1)))  # fmt: skip
+            if cols:
+                out.append(StageBlock(f"self_collision_between{j}", fn, np.stack(cols, axis=1),
+                                      np.stack(data, axis=1)))  # fmt: skip
         self._stage_hessians[("between", jacobian)] = tuple(out)  # same layout, both stances
         return tuple(out)
 

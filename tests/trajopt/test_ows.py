@@ -164,3 +164,33 @@ def test_stance_foot_holds_at_the_midpoints(problem, solved):
     assert np.all(acc[::2] == 0.0) and np.all(np.isneginf(acc[1::2]))  # knots / midpoints
     assert np.all(lb[:, : f.nv] == 0.0) and np.all(lb[:, f.nv + N_CONTACT :] == 0.0)
     assert offset["stance_pos_mid0"][1] == N_CONTACT * c.n_intervals
+
+
+def test_between_knot_points_sit_on_the_hermite_cubic():
+    """eq. 3.7 between the stage points: ``collision_substeps`` points evenly inside each gap
+    (3: every 1/8 of an interval) and ``collision_substeps_end`` in domain 2's last interval
+    (7: every 1/16); each point's configuration is the interval's Hermite cubic there
+    (``hermite_interpolate``, the curve the dense MuJoCo re-check samples)."""
+    from types import SimpleNamespace
+
+    import casadi as ca
+
+    from bttamp.trajopt._collocation import HERMITE_SIMPSON, hermite_interpolate
+
+    c = OWSConfig(n_intervals=3, collision_substeps=3, collision_substeps_end=7)
+    ns = SimpleNamespace(config=c, table=HERMITE_SIMPSON)
+    ns._between_s = lambda j, i: OWSProblem._between_s(ns, j, i)
+    eighths, sixteenths = np.arange(1, 8) / 8, np.arange(1, 16) / 16
+    for j in range(2):
+        for i in range(3):
+            want = sixteenths if (j, i) == (1, 2) else eighths
+            np.testing.assert_allclose(ns._between_s(j, i), want[want != 0.5])
+    rng = np.random.default_rng(3)
+    Q, V, h = rng.normal(size=(18, 7)), rng.normal(size=(18, 7)), 0.11
+    got = np.array(OWSProblem._between_knots(ns, ca.DM(Q), ca.DM(V), h, 1))
+    assert got.shape == (18, 2 * 6 + 14)
+    cols = [hermite_interpolate(Q[:, 2 * i], V[:, 2 * i], Q[:, 2 * i + 2], V[:, 2 * i + 2], h,
+                                ns._between_s(1, i)) for i in range(3)]  # fmt: skip
+    np.testing.assert_allclose(got, np.concatenate(cols).T, atol=1e-12)
+    with pytest.raises(ValueError, match="OWSConfig.collision_substeps_end"):
+        OWSConfig(collision_substeps_end=-2)
