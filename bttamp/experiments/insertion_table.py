@@ -9,6 +9,42 @@ table. Phase parameters (``PhaseParams``: gains, speeds, timeouts, attempts) are
 name in ``phase_params``; the pull test's travel limit comes from each connector's lock
 geometry (``insertion_contact.pull_travel``).
 
+Table 5.4 against the thesis (targets: success at least the thesis' in every category, search
+time no worse). Host phases, ``configs/insertion_table.yaml`` (50 trials per category, edge
+search, BNC the spiral), CPU here; seed 0 ``results/insertion_table/s3_edge40_seed0`` with its
+RJ45 row re-measured after issue 11's catch shoulder (session 6, ``s6_rj45_seed0``:
+``run_categories=[rj45]``, the same 50 trials; 16.3 CPU s); the D-Sub, IEC, BNC and HDMI
+trials re-run in session 6 are bit-identical to session 3's (the shoulder is on the RJ45 lever
+only). Mean cumulative s (median), success with its Wilson 95 % interval:
+
+============  ===============  ==================  ===================  ========================
+category      phase            thesis              seed 0               seed 1 (s3_edge40_seed1)
+============  ===============  ==================  ===================  ========================
+D-Sub         Meet             2.5 s, 100 %        1.00 (0.52), 100 %   0.90, 100 %
+D-Sub         Search           6.2 s, 100 %        5.03 (3.92), 100 %   4.83, 100 %
+D-Sub         Embed            6.7 s, 100 %        6.24 (5.11), 100 %   5.99, 100 %
+IEC           Meet             2.2 s, 100 %        0.52 (0.52), 100 %   0.51, 100 %
+IEC           Search           4.1 s, 100 %        3.55 (3.55), 100 %   3.84, 100 %
+IEC           Embed            6.9 s, 100 %        4.84 (4.87), 100 %   5.13, 100 %
+BNC           Meet             3.1 s, 100 %        0.67 (0.58), 100 %   0.62, 100 %
+BNC           Search           11.0 s, 96 %        5.60 (2.96), 100 %   5.03, 100 %
+BNC           Embed            13.8 s, 100 %       6.96 (4.36), 100 %   6.40, 100 %
+BNC           Lock             22.4 s, 96.8 %      8.51 (5.92), 100 %   7.96, 100 %
+BNC           Unlock           22.7 s, 100 %       1.05 (1.05), 100 %   1.05, 100 %
+RJ45          Search / Lock    (not reported)      3.13 / 5.23, 100 %   2.75 / 4.78 (old catch)
+HDMI          Search / Embed   (not reported)      2.68 / 3.90, 100 %   2.87 / 4.09, 100 %
+============  ===============  ==================  ===================  ========================
+
+Every phase of every category succeeded in 50/50 trials on both seeds (Wilson 95 % [93, 100]):
+at least the thesis' rate everywhere (the point estimate; with 50 trials the interval does not
+separate 100 % from the thesis' 96 % / 96.8 % for BNC). Search is faster than the thesis' in
+every category it reports, on both seeds: D-Sub 5.03 / 4.83 against 6.2 s, IEC 3.55 / 3.84
+against 4.1 s, BNC 5.60 / 5.03 against 11.0 s; so are Meet, Embed and the BNC lock. The
+Unlock and Unplug times are counted from the start of the Unplug skill (the thesis' Unlock
+22.7 s is cumulative: 0.3 s after its Lock; ours, the pi/2 twist back, takes 1.05 s). The same
+trials with the JAX policy (``insertion_mjx``, host plant, ``benchmarks/insertion_mjx_seed0``):
+250/250, search D-Sub 5.06, IEC 3.59, BNC 5.38, RJ45 3.13, HDMI 2.69 s.
+
 Measured (session 3; 50 trials per category, ``configs/insertion_table.yaml`` defaults, CPU
 here, 2 shared cores at load ~20-28). Search ``edge`` (``insertion_edge``: contact-state edge
 location at ``edge_speed`` 0.04 m/s, straight moves at 0.1 m/s, lead-in probes with
