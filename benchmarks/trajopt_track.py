@@ -67,6 +67,10 @@ import sys
 import time
 
 os.environ.setdefault("MENAGERIE_ROOT", "/work/shared/menagerie")
+if "concurrency_optimized_scheduler" not in os.environ.get("XLA_FLAGS", ""):  # DESIGN.md:
+    # the CPU deadlock of jit(vmap(scan(mjx.step))) at batch >= 64
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") +
+                               " --xla_cpu_enable_concurrency_optimized_scheduler=false")  # fmt: skip
 
 import numpy as np  # noqa: E402
 
@@ -115,7 +119,9 @@ def _direct(a, inputs: dict, out: pathlib.Path) -> dict:
         cfg = PrimitiveConfig(**{k: tuple(v) if isinstance(v, list) else v
                                  for k, v in overrides.items()})  # fmt: skip
         t0, c0 = time.perf_counter(), time.process_time()
-        end = tr.track_direct(inputs, config=cfg, plant=a.plant, batch=a.batch)
+        resume = pathlib.Path(a.resume) / name if a.resume else None
+        end = tr.track_direct(inputs, config=cfg, plant=a.plant, batch=a.batch,
+                              resume_dir=resume, progress=_progress if a.resume else None)  # fmt: skip
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         v = tr.track_verdict(end, inputs)
         np.savez(out / f"track_direct_{name}.npz", row=inputs["row"], **v,
@@ -143,6 +149,10 @@ def _direct(a, inputs: dict, out: pathlib.Path) -> dict:
     metrics.update(device=str(jax.devices()[0]), inputs=str(a.inputs))
     (out / "track_direct_metrics.json").write_text(json.dumps(metrics, indent=1))
     return metrics
+
+
+def _progress(done: int, total: int) -> None:
+    print(f"  {done}/{total} ({time.process_time():.0f} CPU s)", flush=True)
 
 
 def main(argv=None) -> dict:
@@ -175,6 +185,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--plant", default="mjx", choices=("c", "mjx"), help="--direct: physics")
     ap.add_argument("--variants", default='{"default": {}}',
                     help="--direct: JSON {name: PrimitiveConfig overrides}, one run each")  # fmt: skip
+    ap.add_argument("--resume", default="",
+                    help="--direct: a folder; every --batch is saved under FOLDER/<variant>/ "
+                    "and a rerun skips the batches already there")  # fmt: skip
     ap.add_argument("--regen", default="",
                     help="host: a gait_library run folder; write --inputs from its library "
                     "and track_inputs.npz rows with the stage points, then exit")  # fmt: skip

@@ -56,6 +56,7 @@ from bttamp.control._primitive import (
     primitive_outputs,
     reference_at,
     reference_at_com,
+    swing_direct,
 )
 from bttamp.control._reduced import ReducedModel, constraint_map, dof_partition, reduced_model
 from bttamp.control._swing import SwingReference, bezier, swing_reference
@@ -129,5 +130,6 @@ __all__ = [
     "reference_at",
     "reference_at_com",
     "com_clock",
+    "swing_direct",
     "make_primitive_controller",
 ]

@@ -75,6 +75,7 @@ __all__ = [
     "reference_at",
     "reference_at_com",
     "com_clock",
+    "swing_direct",
     "make_primitive_controller",
 ]
 
@@ -113,6 +114,14 @@ class PrimitiveConfig:
     # clipped to +-ankle_limit N m (the capsule foot's line contact holds ~ m g 0.08 m).
     ankle_gain: float = 300.0
     ankle_limit: float = 35.0
+    # the swing leg's desired outputs (slots 4-8): "primitive" (every stage point) or "direct"
+    # (one Hermite segment per domain from its first knot to its last, ``swing_direct``: the
+    # primitive's lift-off / apex and landing states, not its path between them; many
+    # feasible-stop primitives kick the swing foot 0.3-0.8 m high mid-step)
+    swing_path: Literal["primitive", "direct"] = "primitive"
+    swing_start_rate: float = 1.0  # "direct": scale of the first knot's swing-output rates
+    # "direct": extra swing-leg shortening mid-swing in domain 0 (sin^2 bump, m)
+    swing_clearance: float = 0.0
     touchdown_phase: float = 0.55  # earliest fraction of T_0 at which contact switches domain
     max_phase: float = 1.25  # domain 0 ends here (fraction of T_0) even without contact
     contact_height: float = 0.004  # lowest foot-capsule point below this is contact, m
@@ -128,6 +137,9 @@ class PrimitiveConfig:
         if self.springs not in ("measured", "none"):
             raise ValueError(f"PrimitiveConfig.springs: expected 'measured' or 'none', got "
                              f"{self.springs!r}")  # fmt: skip
+        if self.swing_path not in ("primitive", "direct"):
+            raise ValueError(f"PrimitiveConfig.swing_path: expected 'primitive' or 'direct', got "
+                             f"{self.swing_path!r}")  # fmt: skip
         if self.clock not in ("time", "com"):
             raise ValueError(f"PrimitiveConfig.clock: expected 'time' or 'com', got {self.clock!r}")
         if not 0.0 < self.touchdown_phase <= self.max_phase:
@@ -202,13 +214,21 @@ def reference_at(ref: PrimitiveReference, domain: jax.Array, t: jax.Array):
     curve passes through every knot with its rate; beyond [0, T] the end knot is held.
     """
     tk, yk, dk, uk = ref.t[domain], ref.y[domain], ref.dy[domain], ref.u[domain]
+    y, dy, ddy, i, s = _hermite(tk, yk, dk, t)
+    u = uk[i] + s * (uk[i + 1] - uk[i])
+    return y, dy, ddy, u
+
+
+def _hermite(tk, yk, dk, t):
+    """Cubic Hermite curve through knots (tk (P,), yk (P, n), dk (P, n)) at t, end knots held
+    at zero rate outside [tk[0], tk[-1]]; returns (y, dy, ddy, interval i, local s)."""
     inside = (t >= tk[0]) & (t <= tk[-1])
     tc = jnp.clip(t, tk[0], tk[-1])
     i = jnp.clip(jnp.searchsorted(tk, tc, side="right") - 1, 0, tk.shape[0] - 2)
     h = tk[i + 1] - tk[i]
     s = (tc - tk[i]) / h
     y0, y1, d0, d1 = yk[i], yk[i + 1], dk[i] * h, dk[i + 1] * h
-    y1 = y0 + _wrap_yaw(y1 - y0)
+    y1 = y0 + _wrap_yaw(y1 - y0) if yk.shape[-1] == 9 else y1
     h00, h10, h01, h11 = (
         2 * s**3 - 3 * s**2 + 1,
         s**3 - 2 * s**2 + s,
@@ -220,8 +240,22 @@ def reference_at(ref: PrimitiveReference, domain: jax.Array, t: jax.Array):
     dy = (g00 * y0 + g10 * d0 + g01 * y1 + g11 * d1) / h
     a00, a10, a01, a11 = 12 * s - 6, 6 * s - 4, -12 * s + 6, 6 * s - 2
     ddy = (a00 * y0 + a10 * d0 + a01 * y1 + a11 * d1) / h**2
-    u = uk[i] + s * (uk[i + 1] - uk[i])
-    return y, jnp.where(inside, dy, 0.0), jnp.where(inside, ddy, 0.0), u
+    return y, jnp.where(inside, dy, 0.0), jnp.where(inside, ddy, 0.0), i, s
+
+
+def swing_direct(ref: PrimitiveReference, domain: jax.Array, t: jax.Array, start_rate: float):
+    """The swing-leg outputs (slots 4-8 of eq. 3.8) of ``PrimitiveConfig.swing_path =
+    "direct"``: one cubic Hermite segment from the domain's first knot to its last (the
+    primitive's own end values and end rates; the first knot's rate scaled by
+    ``start_rate`` in domain 0), skipping the stage points between them. Returns (y, dy, ddy), each (5,)."""
+    tk, yk, dk = ref.t[domain], ref.y[domain][:, 4:], ref.dy[domain][:, 4:]
+    ends = jnp.array([0, tk.shape[0] - 1])
+    scale = jnp.where(domain == 0, start_rate, 1.0)
+    d = dk[ends] * jnp.stack([scale, jnp.ones(())])[:, None]
+    y0, y1 = yk[0], yk[-1]
+    y1 = y0 + (y1 - y0).at[1].set(_wrap((y1 - y0)[1]))  # slot 5: swing hip yaw
+    y, dy, ddy, _, _ = _hermite(tk[ends], jnp.stack([y0, y1]), d, t)
+    return y, dy, ddy
 
 
 def com_clock(ref: PrimitiveReference, domain: jax.Array, x: jax.Array, vx: jax.Array):
@@ -310,6 +344,15 @@ def make_primitive_controller(
         else:
             t_ref = state.t_dom
             y_d, dy_d, ddy_d, u_ff = reference_at(ref, state.domain, state.t_dom)
+        if cfg.swing_path == "direct":  # the swing leg skips the primitive's path
+            ys, dys, ddys = swing_direct(ref, state.domain, t_ref, cfg.swing_start_rate)
+            y_d, dy_d, ddy_d = y_d.at[4:].set(ys), dy_d.at[4:].set(dys), ddy_d.at[4:].set(ddys)
+            if cfg.swing_clearance:
+                T0 = ref.t[0, -1]
+                w0 = jnp.pi / T0
+                ph0 = jnp.clip(state.t_dom * w0, 0.0, jnp.pi) * (state.domain == 0)
+                y_d = y_d.at[7].add(-cfg.swing_clearance * jnp.sin(ph0) ** 2)
+                dy_d = dy_d.at[7].add(-cfg.swing_clearance * w0 * jnp.sin(2 * ph0) * (ph0 < jnp.pi))
         if cfg.liftoff:  # trailing-leg lift-off bump, domain 1 only (slot 7: swing leg length)
             T1 = ref.t[1, -1] * cfg.liftoff_phase
             w = jnp.pi / T1

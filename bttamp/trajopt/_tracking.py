@@ -680,7 +680,7 @@ def _direct_tick(ctl, idx, mx, recompute: bool):
 
 def track_direct(
     inputs: dict, env=None, config=None, plant: str = "c", batch: int = 0, extra_time=0.1,
-    progress=None, log: bool = False,
+    progress=None, log: bool = False, resume_dir=None,
 ) -> dict:  # fmt: skip
     """Tracks every primitive of ``inputs`` with the primitive-tracking controller
     (``bttamp.control.make_primitive_controller``: PD on the Table 3.1 outputs with the
@@ -693,8 +693,10 @@ def track_direct(
     T0 + T1; plus ``td_time``, ``td_com``, ``td_com_vel`` (NaN without a touch-down),
     ``sat_ticks`` (total saturated motor-ticks up to the apex record). The controller holds
     the primitive's end outputs after the apex (no hand-over to the walking controller:
-    the verdict is at the end apex). A rollout runs to max(T0 max_phase + T1, T0 + T1) +
-    ``extra_time`` s.
+    the verdict is at the end apex). Every rollout runs the same number of ticks, for the
+    longest primitive of ``inputs``: max(T0 max_phase + T1, T0 + T1) + ``extra_time`` s (the
+    C plant stops a batch early once every record is taken; the MJX scan has one length, so
+    every batch shares one compile).
 
     Args:
       inputs: ``tracking_inputs`` with ``ref_`` keys.
@@ -702,15 +704,22 @@ def track_direct(
       config: ``bttamp.control.PrimitiveConfig`` (default: its defaults).
       plant: ``"c"``: C MuJoCo physics, the jitted controller vmapped over the batch each
         tick on MJX kinematics recomputed from the C states (~20x cheaper than MJX on a CPU);
-        ``"mjx"``: ``env.step`` in one jitted ``lax.scan`` (the GPU path).
+        ``"mjx"``: ``env.step`` in one jitted, vmapped ``lax.scan`` (the GPU path; one compile
+        for every batch, the last one padded).
       batch: primitives per vmapped call (0: all at once).
-      progress: optional callable(done_ticks, total_ticks) (C plant).
+      progress: optional callable(done_ticks, total_ticks) (C plant) or
+        callable(done_primitives, total) after each batch (MJX).
       log: C plant: also per-tick arrays (k, ticks, ...) under ``log_`` keys: ``com``,
         ``com_vel``, ``domain``, ``t_dom``, ``y``, ``y_des`` (outputs and desired, eq. 3.8),
-        ``grf`` (k, ticks, 2, 3) world contact force on each foot, N.
+        ``grf`` (k, ticks, 2, 3) world contact force on each foot, N, ``feet`` (k, ticks, 2, 3)
+        foot capsule centres (left, right), m.
+      resume_dir: a folder: each batch's records are saved there as ``batch_<first row>.npz``
+        (with the rows and the batch size) and a batch already there is loaded, not run
+        again (an interrupted run resumes; delete the folder for a new controller config).
     """
+    import pathlib
+
     import jax
-    import jax.numpy as jnp
     from mujoco import mjx
 
     from bttamp.control import PrimitiveConfig, make_primitive_controller
@@ -720,24 +729,47 @@ def track_direct(
     cfg = PrimitiveConfig() if config is None else config
     if plant not in ("c", "mjx"):
         raise ValueError(f"track_direct: plant must be 'c' or 'mjx', got {plant!r}")
-    refs = primitive_references(inputs, env)
-    ctl = make_primitive_controller(env.mj_model, env.sys, cfg, env.dt)
     T = np.asarray(inputs["durations"], float)
     dt = env.dt
     horizon = np.maximum(T[:, 0] * cfg.max_phase, T[:, 0]) + T[:, 1] + extra_time
+    n_ticks = int(np.ceil(horizon.max() / dt)) + 1
     k = len(T)
     size = k if batch <= 0 else batch
-    run = _direct_c if plant == "c" else _direct_mjx
+    folder = None if resume_dir is None else pathlib.Path(resume_dir)
+    if folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+    refs = ctl = run = None
     parts = []
     for s in range(0, k, size):
         rows = np.arange(s, min(s + size, k))
+        path = None if folder is None else folder / f"batch_{s:05d}.npz"
+        if path is not None and path.exists():
+            with np.load(path) as z:
+                if int(z["batch_size"]) != size or not np.array_equal(z["rows"], rows):
+                    raise ValueError(f"track_direct: {path} holds another batching (size "
+                                     f"{int(z['batch_size'])}, not {size}); use a new "
+                                     "resume_dir")  # fmt: skip
+                parts.append({key[4:]: z[key] for key in z.files if key.startswith("rec_")})
+            continue
+        if refs is None:  # built on the first batch that runs (none when all are resumed)
+            refs = primitive_references(inputs, env)
+            ctl = make_primitive_controller(env.mj_model, env.sys, cfg, env.dt)
+            run = _direct_c if plant == "c" else _direct_mjx(env, ctl, n_ticks)
         pad = np.concatenate([rows, np.repeat(rows[-1:], size - len(rows))])
         ref = jax.tree.map(lambda a, p=pad: a[p], refs)
         sub = {key: np.asarray(inputs[key])[pad] for key in ("qpos", "qvel")}
-        n_ticks = int(np.ceil(horizon[pad].max() / dt)) + 1
-        out = run(env, ctl, ref, sub, T[pad], n_ticks, progress, log)
-        parts.append({key: np.asarray(v)[: len(rows)] for key, v in out.items()})
-    del jnp, mjx
+        if plant == "c":
+            out = run(env, ctl, ref, sub, T[pad], n_ticks, progress, log)
+        else:
+            out = run(sub, ref, T[pad])
+            if progress is not None:
+                progress(int(rows[-1]) + 1, k)
+        part = {key: np.asarray(v)[: len(rows)] for key, v in out.items()}
+        if path is not None:
+            np.savez(path, rows=rows, batch_size=size,
+                     **{f"rec_{key}": v for key, v in part.items()})  # fmt: skip
+        parts.append(part)
+    del mjx
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
 
 
@@ -780,7 +812,8 @@ def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
     td = {"time": np.full(b, np.nan), "com": nan3.copy(), "com_vel": nan3.copy()}
     end_tick = np.round(T.sum(axis=1) / env.dt).astype(int)
     lo, hi = m.actuator_ctrlrange.T
-    trace = {key: [] for key in ("com", "com_vel", "domain", "t_dom", "y", "y_des", "grf")}
+    trace = {key: [] for key in ("com", "com_vel", "domain", "t_dom", "y", "y_des", "grf",
+                                 "feet")}  # fmt: skip
     foot_geoms = [np.flatnonzero(m.geom_bodyid == bf) for bf in ctl.indices.foot_body]
     for t in range(n_ticks):
         qpos = jnp.asarray(np.stack([d.qpos for d in ds]), jnp.float32)
@@ -812,6 +845,7 @@ def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
                 ("t_dom", cs.t_dom),
                 ("y", cs.outputs),
                 ("y_des", cs.outputs_des),
+                ("feet", feet),
             ):
                 trace[key].append(np.asarray(v))  # fmt: skip
             trace["grf"].append(np.stack([_foot_forces(m, d, foot_geoms) for d in ds]))
@@ -854,17 +888,15 @@ def _foot_forces(m: mujoco.MjModel, d: mujoco.MjData, feet) -> np.ndarray:
     return out
 
 
-def _direct_mjx(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
-    """MJX plant (``track_direct``'s ``plant="mjx"``): one jitted, vmapped ``lax.scan``."""
+def _direct_mjx(env, ctl, n_ticks: int):
+    """MJX plant (``track_direct``'s ``plant="mjx"``): returns ``run(sub, ref, T) -> records``,
+    one jitted, vmapped ``lax.scan`` of ``n_ticks`` ticks (one compile per batch size)."""
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
 
-    del progress, log
     state0 = env.reset(jax.random.PRNGKey(0))
     tick = _direct_tick(ctl, ctl.indices, env.sys, recompute=False)
-    end_tick = jnp.asarray(np.round(T.sum(axis=1) / env.dt), jnp.int32)
-    T1 = jnp.asarray(T[:, 1], jnp.float32)
     dt = env.dt
 
     def one(qpos, qvel, ref, end_tick, T1):
@@ -905,7 +937,13 @@ def _direct_mjx(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
         return rec, rec_t
 
     f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
-    rec, rec_t = jax.jit(jax.vmap(one))(f32(sub["qpos"]), f32(sub["qvel"]), ref, end_tick, T1)
-    out = {key: np.asarray(rec[key]) for key in _REC}
-    out.update({f"t_{key}": np.asarray(rec_t[key]) for key in _REC})
-    return out
+    fn = jax.jit(jax.vmap(one))
+
+    def run(sub, ref, T):
+        end_tick = jnp.asarray(np.round(T.sum(axis=1) / dt), jnp.int32)
+        rec, rec_t = fn(f32(sub["qpos"]), f32(sub["qvel"]), ref, end_tick, f32(T[:, 1]))
+        out = {key: np.asarray(rec[key]) for key in _REC}
+        out.update({f"t_{key}": np.asarray(rec_t[key]) for key in _REC})
+        return out
+
+    return run

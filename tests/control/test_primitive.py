@@ -15,6 +15,7 @@ from bttamp.control import (
     com_clock,
     make_primitive_controller,
     reference_at,
+    swing_direct,
     virtual_outputs,
 )
 from bttamp.control._kinematics import cassie_kinematics
@@ -54,6 +55,30 @@ def test_hermite_reference_reproduces_a_cubic_and_holds_its_ends():
         y, dy, ddy, _ = at(ref, j, jnp.asarray(t[j, -1] + 0.05))
         np.testing.assert_allclose(y, ref.y[j, -1], atol=1e-5)
         assert np.all(np.asarray(dy) == 0) and np.all(np.asarray(ddy) == 0)
+
+
+def test_direct_swing_is_one_hermite_segment_between_the_domain_ends():
+    """``swing_direct`` on the knots of a cubic (slots 4-8): the single segment from the first
+    knot to the last is that cubic again (a cubic is its own Hermite interpolant on any
+    interval: the stage points between are skipped, not needed); with the start rate scaled
+    by 0 in domain 0, it is the closed-form Hermite basis with d0 = 0 (domain 1 unscaled)."""
+    rng = np.random.default_rng(1)
+    ref, c, _, _, t = _cubic_reference(rng)
+    f = jax.jit(swing_direct)
+    for j in (0, 1):
+        for tq in rng.uniform(0, t[j, -1], 4):
+            y, dy, ddy = f(ref, j, jnp.asarray(tq), 1.0)
+            pw = tq ** np.arange(4)
+            np.testing.assert_allclose(y, (pw @ c[j])[4:], atol=1e-5)
+            np.testing.assert_allclose(dy, ((np.arange(1, 4) * pw[:3]) @ c[j, 1:])[4:], atol=1e-4)
+            np.testing.assert_allclose(ddy, ((np.array([2, 6]) * pw[:2]) @ c[j, 2:])[4:], atol=1e-3)
+    tq = 0.3 * t[0, -1]
+    h, s = t[0, -1] - t[0, 0], 0.3
+    y0, y1, d1 = ref.y[0, 0, 4:], ref.y[0, -1, 4:], ref.dy[0, -1, 4:] * h
+    want = (2 * s**3 - 3 * s**2 + 1) * y0 + (-2 * s**3 + 3 * s**2) * y1 + (s**3 - s**2) * d1
+    np.testing.assert_allclose(f(ref, 0, jnp.asarray(tq), 0.0)[0], want, atol=1e-5)
+    np.testing.assert_allclose(f(ref, 1, jnp.asarray(0.4 * t[1, -1]), 0.0)[0],
+                               f(ref, 1, jnp.asarray(0.4 * t[1, -1]), 1.0)[0])  # fmt: skip
 
 
 def test_com_clock_inverts_the_primitives_com_path():
