@@ -74,11 +74,37 @@ def _walking_overrides(items) -> dict:
     return out
 
 
+def reset_noise(model: mujoco.MjModel, seed: int, scale: float) -> np.ndarray:
+    """(nq - 7,) the joint noise ``CassieEnv.reset`` adds to the home pose for env seed
+    ``seed`` (``jax.random.PRNGKey(seed)`` split in 4, the first key, uniform in [-1, 1])."""
+    k_q = jax.random.split(jax.random.PRNGKey(np.uint32(seed)), 4)[0]
+    u = jax.random.uniform(k_q, (model.nq - 7,), minval=-1.0, maxval=1.0)
+    return scale * np.asarray(u, np.float64)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--speeds", type=float, nargs="+", default=[1.0, 1.5, 2.0])
     ap.add_argument("--seconds", type=float, default=10.0)
-    ap.add_argument("--ramp", type=float, default=2.0)
+    ap.add_argument("--ramp", type=float, default=2.0, help="s to full speed (see --accel)")
+    ap.add_argument(
+        "--accel", type=float, default=None,
+        help="m/s^2: ramp each speed at this rate (walk_sweep's accel), instead of --ramp",
+    )  # fmt: skip
+    ap.add_argument(
+        "--init-noise", type=float, default=0.0,
+        help="rad, uniform joint noise on the home pose, drawn as CassieEnv.reset does",
+    )  # fmt: skip
+    ap.add_argument(
+        "--seed", type=int, default=0,
+        help="experiment seed: robot b (speeds repeated --seeds times) starts from env seed "
+        "1000 seed + b, as walk_sweep",
+    )  # fmt: skip
+    ap.add_argument("--seeds", type=int, default=1, help="robots per speed (walk_sweep seeds)")
+    ap.add_argument(
+        "--robot-seeds", type=int, nargs="+", default=None,
+        help="explicit env seed per robot (one per --speeds entry; --seeds 1)",
+    )  # fmt: skip
     ap.add_argument("--settle", type=float, default=4.0)
     ap.add_argument("--substeps", type=int, default=1)  # physics steps per control tick
     ap.add_argument("--law", default="passivity")
@@ -121,6 +147,17 @@ def main():
     mujoco.mj_resetDataKeyframe(model, d0, model.key(names.HOME_KEY).id)
     mujoco.mj_forward(model, d0)
     dx0 = mjx.put_data(model, d0)
+    speeds = np.repeat(np.asarray(args.speeds, np.float32), args.seeds)
+    if args.robot_seeds is not None:
+        if args.seeds != 1 or len(args.robot_seeds) != len(args.speeds):
+            raise SystemExit("--robot-seeds: one seed per --speeds entry, with --seeds 1")
+        env_seeds = np.asarray(args.robot_seeds, np.int64)
+    else:
+        env_seeds = 1000 * args.seed + np.arange(len(speeds))
+    if args.accel is not None:
+        ramps = np.maximum(speeds / args.accel, 0.0).astype(np.float64)
+    else:
+        ramps = np.full(len(speeds), args.ramp, np.float64)
 
     def tick(cs, qpos, qvel, t, vx):
         dx = state_data(mx, dx0, qpos, qvel, t)
@@ -133,14 +170,15 @@ def main():
         return raw, cs, kin.com_vel, kin.foot_axis, (rel, ang, kin.foot_pos, cs.target)
 
     vtick = jax.jit(jax.vmap(tick))
-    nb = len(args.speeds)
-    cs1 = jax.tree.map(lambda x: np.asarray(x), jax.jit(ctl.init)(dx0))
-    cs = jax.tree.map(lambda x: jnp.asarray(np.stack([x] * nb)), cs1)
+    nb = len(speeds)
     ds = [mujoco.MjData(model) for _ in range(nb)]
-    for d in ds:
+    for d, seed in zip(ds, env_seeds, strict=True):
         mujoco.mj_resetDataKeyframe(model, d, model.key(names.HOME_KEY).id)
+        d.qpos[7:] += reset_noise(model, int(seed), args.init_noise)
         mujoco.mj_forward(model, d)
-    speeds = np.asarray(args.speeds, np.float32)
+    f32 = lambda x: jnp.asarray(np.asarray(x), jnp.float32)  # noqa: E731
+    vinit = jax.jit(jax.vmap(lambda q, v: ctl.init(state_data(mx, dx0, q, v, jnp.zeros(())))))
+    cs = vinit(f32([d.qpos for d in ds]), f32([d.qvel for d in ds]))
     n = int(round(args.seconds / dt))
     alive = np.ones(nb, bool)
     fall_t = np.full(nb, np.nan)
@@ -170,7 +208,7 @@ def main():
     c0, w0 = time.process_time(), time.time()
     for i in range(n):
         t = ds[0].time
-        vx = np.minimum(t / max(args.ramp, 1e-9), 1.0) * speeds
+        vx = (np.clip(t / np.maximum(ramps, 1e-9), 0.0, 1.0) * speeds).astype(np.float32)
         qpos = np.stack([d.qpos for d in ds]).astype(np.float32)
         qvel = np.stack([d.qvel for d in ds]).astype(np.float32)
         raw, cs, com_vel, foot_axis, extra = vtick(cs, qpos, qvel, jnp.full(nb, t, jnp.float32), vx)
@@ -239,11 +277,15 @@ def main():
         new_late = new[tt[new] > args.settle]
         err = np.linalg.norm(L["td_pos"][new_late, b, :2] - L["td_target"][new_late, b, :2], axis=1)
         ptv = [np.ptp(vxb[a:c]) for a, c in zip(new_late[:-1], new_late[1:], strict=True)]
+        # Lateral weave: the step-mean lateral CoM velocity (a P2 gait has ~0 in every step).
+        vyb = L["vy"][:end, b]
+        vy_step = [vyb[a:c].mean() for a, c in zip(new_late[:-1], new_late[1:], strict=True)]
         tstep = L["t_step"][new_late - 1, b] if new_late.size else np.array([np.nan])
         ratio = np.abs(L["raw"][:end, b]) / lim
         rows.append(
             dict(
                 speed=float(v),
+                seed=int(env_seeds[b]),
                 fell_at=None if alive[b] else float(fall_t[b]),
                 duration=float(tt[-1]) if tt.size else 0.0,
                 mean_speed=float(vxb[late].mean()) if late.any() else None,
@@ -252,6 +294,8 @@ def main():
                 step_time=float(np.mean(tstep)),
                 steps=int(step[-1]) if step.size else 0,
                 ptv=float(np.median(ptv)) if ptv else None,
+                vy_step_max=float(np.max(np.abs(vy_step))) if vy_step else None,
+                vy_step_rms=float(np.sqrt(np.mean(np.square(vy_step)))) if vy_step else None,
                 sat={nm: int(s) for nm, s in zip(names_m, sat[b], strict=True) if s},
                 demand_p99={
                     nm: round(float(np.percentile(r, 99)), 2)
@@ -264,6 +308,9 @@ def main():
         config={k: v for k, v in vars(config).items()},
         law=args.law,
         substeps=args.substeps,
+        init_noise=args.init_noise,
+        accel=args.accel,
+        ramp=None if args.accel is not None else args.ramp,
         plant=dict(
             foot_condim=args.foot_condim,
             foot_torsion=args.foot_torsion,

@@ -63,7 +63,10 @@ def main():
     ap.add_argument("--speeds", type=float, nargs="+", default=[0.5, 1.0, 1.5, 2.0])
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--seconds", type=float, default=60.0)
-    ap.add_argument("--ramp", type=float, default=2.0)
+    ap.add_argument("--ramp", type=float, default=2.0, help="s to full speed (see --accel)")
+    ap.add_argument("--accel", type=float, default=None, help="m/s^2 ramp rate (walk_sweep)")
+    ap.add_argument("--init-noise", type=float, default=0.0, help="rad, CassieEnv noise")
+    ap.add_argument("--seed", type=int, default=0, help="robot b: env seed 1000 seed + b")
     ap.add_argument("--settle", type=float, default=4.0)
     ap.add_argument("--record-every", type=int, default=20)
     ap.add_argument("--law", default="passivity")
@@ -94,11 +97,12 @@ def main():
         )
         for v in variants
     ]
-    env = CassieEnv(CassieSimSection().env_config())
+    env = CassieEnv(CassieSimSection(init_qpos_noise=args.init_noise).env_config())
     speeds1 = np.repeat(np.asarray(args.speeds, np.float32), args.seeds)
     speeds = np.tile(speeds1, len(variants))
     which = np.repeat(np.arange(len(variants)), len(speeds1))
-    params = np.stack([speeds, np.full_like(speeds, args.ramp)], axis=1)
+    ramps = np.full_like(speeds, args.ramp) if args.accel is None else speeds / args.accel
+    params = np.stack([speeds, ramps], axis=1)
 
     def schedule(t, p):
         a = jnp.clip(t / jnp.maximum(p[1], 1e-9), 0.0, 1.0)
@@ -110,7 +114,7 @@ def main():
         wcfgs if len(wcfgs) > 1 else wcfgs[0],
         schedule,
         params,
-        np.arange(len(speeds)) % len(speeds1),
+        1000 * args.seed + np.arange(len(speeds)) % len(speeds1),
         args.seconds,
         args.record_every,
         config_index=which if len(wcfgs) > 1 else None,
@@ -129,7 +133,8 @@ def main():
         new = new[one.time[new] > args.settle]
         s["step_time"] = float(one.t_step[new - 1].mean()) if new.size else float("nan")
         s["sat_per_motor"] = {n: int(c) for n, c in zip(names, one.sat_count[-1], strict=True)}
-        row = {"variant": variants[which[b]], "speed": float(v)}
+        seed = int(1000 * args.seed + b % len(speeds1))
+        row = {"variant": variants[which[b]], "speed": float(v), "seed": seed}
         rows.append({**row, **{k: _py(x) for k, x in s.items()}})
         print(json.dumps(rows[-1]), flush=True)
     ru = resource.getrusage(resource.RUSAGE_SELF)
@@ -137,6 +142,8 @@ def main():
         config={k: _py(v) for k, v in vars(wcfgs[0]).items()},
         variants=variants,
         seconds=args.seconds,
+        init_noise=args.init_noise,
+        accel=args.accel,
         settle=args.settle,
         run_cpu_s=cpu,
         run_wall_s=wall,

@@ -44,6 +44,10 @@ from bttamp.sweep import grid, run_sweep, wilson_interval
 __all__ = ["Config", "run"]
 
 
+_SECTION_KEYS = ("step_timing", "step_timing_min_left", "step_timing_tol",
+                 "speed_integral_lateral_gain")  # fmt: skip
+
+
 class Config(ExperimentConfig):
     experiment: Literal["push_demo"] = "push_demo"
     directions_deg: list[float] = [0.0, 90.0, 180.0, 270.0]  # push direction, deg from +x
@@ -70,8 +74,10 @@ class Config(ExperimentConfig):
     # quantities recomputed from the C states; the push triggers on the controller's own
     # phase t_step / duration of step `trigger_step`; ~20x cheaper than MJX on a CPU).
     plant: Literal["mjx", "c"] = "mjx"
-    # WalkingConfig step-timing fields (not in the shared `walking` section); None: the default.
-    step_timing: bool | None = None  # shorten a step whose footstep leaves the lateral range
+    # Old spellings of walking.step_timing, walking.step_timing_min_left, walking.step_timing_tol
+    # and walking.speed_integral_lateral_gain (configs and results written before session 6):
+    # a value here moves into the `walking` section (an error if that sets it too).
+    step_timing: bool | None = None
     step_timing_min_left: float | None = pydantic.Field(None, gt=0)  # s
     step_timing_tol: float | None = pydantic.Field(None, ge=0)  # m
     speed_integral_lateral_gain: float | None = pydantic.Field(None, ge=0)  # 1/s
@@ -80,6 +86,27 @@ class Config(ExperimentConfig):
     record_every: int = pydantic.Field(20, ge=1)  # control steps between trace samples
     chunk_size: int = pydantic.Field(8, ge=1)  # robots per batched call
     sim: CassieSimSection = CassieSimSection()
+
+    @pydantic.model_validator(mode="before")
+    @classmethod
+    def _walking_keys_into_section(cls, data):
+        if not isinstance(data, dict) or not any(data.get(k) is not None for k in _SECTION_KEYS):
+            return data
+        data = dict(data)
+        walking = data.get("walking", {})
+        walking = walking.model_dump() if isinstance(walking, WalkingSection) else dict(walking)
+        for k in _SECTION_KEYS:
+            v = data.pop(k, None)
+            if v is None:
+                continue
+            if walking.get(k) is not None and walking[k] != v:
+                raise ValueError(
+                    f"push_demo: {k}={v!r} and walking.{k}={walking[k]!r}: set walking.{k} "
+                    "only (the top-level key is its old spelling)"
+                )
+            walking[k] = v
+        data["walking"] = walking
+        return data
 
     @pydantic.field_validator("phases")
     @classmethod
@@ -107,11 +134,9 @@ def step_period(cfg: Config, speed: float | None = None) -> float:
 
 
 def walking_config(cfg: Config):
-    """The trials' ``WalkingConfig``: the ``walking`` section, then the keys of this config
-    that section lacks (step timing, lateral speed-integral gain)."""
-    keys = ("step_timing", "step_timing_min_left", "step_timing_tol", "speed_integral_lateral_gain")
-    extra = {k: getattr(cfg, k) for k in keys if getattr(cfg, k) is not None}
-    return cfg.walking.walking_config(**extra)
+    """The trials' ``WalkingConfig``: the ``walking`` section (the old top-level step-timing
+    and lateral-gain keys have been moved into it by the config's validator)."""
+    return cfg.walking.walking_config()
 
 
 def make_env(cfg: Config) -> PushWrapper:

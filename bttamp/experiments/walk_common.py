@@ -18,7 +18,7 @@ import pydantic
 
 from bttamp.config import Section
 
-__all__ = ["WalkingSection", "batched_walks", "split_log"]
+__all__ = ["WalkingSection", "batched_rollout", "batched_walks", "split_log"]
 
 
 class WalkingSection(Section):
@@ -41,6 +41,10 @@ class WalkingSection(Section):
     alip_vz: float | None = None  # weight of v_z in eq. 4.7-4.8
     speed_integral_gain: float | None = pydantic.Field(None, ge=0)  # 1/s
     speed_integral_limit: float | None = pydantic.Field(None, ge=0)  # m/s
+    speed_integral_lateral_gain: float | None = pydantic.Field(None, ge=0)  # 1/s, lateral part
+    step_timing: bool | None = None  # shorten a step whose footstep leaves the lateral range
+    step_timing_min_left: float | None = pydantic.Field(None, gt=0)  # s
+    step_timing_tol: float | None = pydantic.Field(None, ge=0)  # m
     passivity_step_period: float | None = pydantic.Field(None, gt=0)  # s, passivity T at 0 m/s
     passivity_step_period_slope: float | None = None  # s per m/s, passivity law
     passivity_max_step: float | None = pydantic.Field(None, gt=0)  # m, passivity law
@@ -122,12 +126,10 @@ def batched_walks(
     Returns:
       ``WalkLog`` of NumPy arrays with leading axes (batch, records).
     """
-    from bttamp.control import WalkingEnv, command_policy, walk_record
-    from bttamp.sim.rollout import rollout
+    from bttamp.control import WalkingEnv, walk_record
 
     if config_index is None:
         env = WalkingEnv(inner_env, walking_config)
-        config_index = np.zeros(len(seeds), np.int32)
     else:
         if len(config_index) != len(seeds) or not 0 <= min(config_index) <= max(config_index) < len(
             walking_config
@@ -137,7 +139,35 @@ def batched_walks(
                 f"index in [0, {len(walking_config)}) per robot ({len(seeds)})"
             )
         env = _SelectController([WalkingEnv(inner_env, c) for c in walking_config])
-    record = walk_record(env)
+    return batched_rollout(env, walk_record(env), schedule, params, seeds, duration_s,
+                           record_every, reset_args, config_index, chunk_s, on_chunk)  # fmt: skip
+
+
+def batched_rollout(
+    env,
+    record: Callable,
+    schedule: Callable[[jax.Array, jax.Array], jax.Array],
+    params: np.ndarray,
+    seeds: np.ndarray,
+    duration_s: float,
+    record_every: int,
+    reset_args: Callable[[jax.Array], tuple] | None = None,
+    config_index: np.ndarray | None = None,
+    chunk_s: float | None = None,
+    on_chunk: Callable[[object, float], None] | None = None,
+):
+    """The rollout of :func:`batched_walks` for any brax-style ``env`` whose action is the
+    schedule's command and whose ``state.pipeline_state.time`` is the time (s): ``jit(vmap)``
+    of reset + ``bttamp.sim.rollout.rollout`` in one call, or in chunks of ``chunk_s``
+    simulated seconds (one compile for every chunk; the chunked log equals the unchunked
+    one, ``tests/control/test_walk_common.py``). ``info["config_index"]`` of robot i is
+    ``config_index[i]`` (0 when None). Returns the NumPy trace of ``record`` (batch, records).
+    """
+    from bttamp.control import command_policy
+    from bttamp.sim.rollout import rollout
+
+    if config_index is None:
+        config_index = np.zeros(len(seeds), np.int32)
     steps = int(round(duration_s / env.dt))
     steps -= steps % record_every
 

@@ -52,3 +52,23 @@ def test_pelvis_yaw_rate_matches_finite_difference():
     fd = (ahead.as_euler("ZYX")[:, 0] - rots.as_euler("ZYX")[:, 0]) / h
     got = jax.vmap(pelvis_yaw_rate)(jnp.asarray(rots.as_matrix()), jnp.asarray(omegas))
     np.testing.assert_allclose(np.asarray(got), fd, rtol=1e-4, atol=1e-5)
+
+
+def test_walking_section_step_timing_fields_and_push_demo_old_keys():
+    """The section carries WalkingConfig's step-timing / lateral-gain fields; push_demo's old
+    top-level spellings move into it (and contradict it only with an error)."""
+    from bttamp.experiments.push_demo import Config as PushConfig
+    from bttamp.experiments.push_demo import walking_config
+
+    wc = WalkingSection(step_timing=True, step_timing_tol=0.02,
+                        speed_integral_lateral_gain=0.1).walking_config()  # fmt: skip
+    assert (wc.step_timing, wc.step_timing_tol, wc.speed_integral_lateral_gain) == (True, 0.02, 0.1)
+    assert wc.step_timing_min_left == WalkingConfig().step_timing_min_left
+    old = PushConfig(step_timing=True, step_timing_min_left=0.1, speed_integral_lateral_gain=0.0)
+    new = PushConfig(walking=dict(step_timing=True, step_timing_min_left=0.1,
+                                  speed_integral_lateral_gain=0.0))  # fmt: skip
+    assert old.walking == new.walking and walking_config(old) == walking_config(new)
+    assert old.step_timing is None and walking_config(old).step_timing is True
+    assert PushConfig(step_timing=True, walking=dict(step_timing=True)).walking.step_timing
+    with pytest.raises(ValueError, match="walking.step_timing only"):
+        PushConfig(step_timing=True, walking=dict(step_timing=False))
