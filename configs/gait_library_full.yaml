@@ -22,7 +22,8 @@ crossed_limit: -1
 wide_limit: -1
 n_intervals: 3
 collision_substeps: 3
-termination: feasible
+collision_substeps_end: 7
+termination: first_feasible
 max_iter: 150
 stall_iter: 45
 stall_viol: 0.1

@@ -11,6 +11,7 @@ crossed_limit: -1
 wide_limit: -1
 n_intervals: 3
 collision_substeps: 3
+collision_substeps_end: -1
 termination: feasible
 max_iter: 150
 stall_iter: 100

@@ -839,6 +839,14 @@ class OWSProblem:
         return self._solvers[(stance, warm)]
 
     # ------------------------------------------------------------------ initial guess
+    def _home(self) -> np.ndarray:
+        """The home configuration (a copy), computed once: ``home_configuration`` compiles the
+        menagerie model (~90 ms), which was 3 x 90 ms of every candidate's initial guess (20 %
+        of a feasible candidate's CPU) until session 6."""
+        if not hasattr(self, "_home_q"):
+            self._home_q = home_configuration(self.model)
+        return self._home_q.copy()
+
     def _ik(self, on_ground: tuple[str, ...], lifted: tuple[str, ...]):
         key = (on_ground, lifted)
         if key not in self._ik_cache:
@@ -860,7 +868,7 @@ class OWSProblem:
             g.append(fns.collision(q))
             lbg += [-np.inf] * len(self.config.collision_pairs)
             ubg += [0.0] * len(self.config.collision_pairs)
-            qh = home_configuration(self.model)
+            qh = self._home()
             w = np.ones(fns.nq)
             w[:3] = 0.0
             cost = ca.sumsqr(ca.DM(w) * (q - qh))
@@ -880,7 +888,7 @@ class OWSProblem:
             return self._pose_cache[key].copy()
         solver, lbg, ubg = self._ik(tuple(on_ground), tuple(lifted))
         lo, hi = self._bounds()
-        qh = home_configuration(self.model)
+        qh = self._home()
         qh[0:2] = np.asarray(com[:2])
         p = np.concatenate([centres[LEGS[0]], centres[LEGS[1]], com])
         sol = solver(x0=qh, p=p, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)

@@ -137,6 +137,12 @@ def test_feasible_termination_sets_the_acceptable_test():
     assert opts["ipopt.acceptable_constr_viol_tol"] == 2e-4
     assert opts["ipopt.acceptable_iter"] == 2 and opts["ipopt.acceptable_tol"] >= 1e19
     assert "ipopt.acceptable_obj_change_tol" not in options(OWSConfig())
+    # "first_feasible": the first iterate within constr_viol_tol, no other test
+    opts = options(OWSConfig(termination="first_feasible", constr_viol_tol=2e-4))
+    assert opts["ipopt.acceptable_iter"] == 1
+    assert opts["ipopt.acceptable_constr_viol_tol"] == 2e-4
+    for k in ("tol", "dual_inf_tol", "compl_inf_tol", "obj_change_tol"):
+        assert opts[f"ipopt.acceptable_{k}"] >= 1e19
     with pytest.raises(ValueError, match="OWSConfig.termination"):
         OWSConfig(termination="fast")
 
