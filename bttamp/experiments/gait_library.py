@@ -62,7 +62,11 @@ class Config(ExperimentConfig):
     wide_limit: int = 1  # first N wide-step candidates; -1: all
     n_intervals: int = 3  # Hermite-Simpson intervals per domain
     collision_substeps: int = 3  # eq. 3.7 points between stage points
-    termination: str = "feasible"  # OWSConfig.termination: "feasible" or "optimal"
+    # OWSConfig.collision_substeps_end: the same in the OWS's last interval (-1: as above); 7
+    # since session 6 (every between-knot collision dip of full_s5 lay there)
+    collision_substeps_end: int = 7
+    # OWSConfig.termination: "first_feasible" (session 6), "feasible" (sessions 2-5), "optimal"
+    termination: str = "first_feasible"
     max_iter: int = 150  # IPOPT iterations per attempt
     stall_iter: int = 45  # give up after this many iterations if still infeasible (0: never)
     stall_viol: float = 0.1  # ... by more than this (constraint units: m, N m, ...)
@@ -129,6 +133,7 @@ def ows_config(cfg: Config):
     from bttamp.trajopt import OWSConfig
 
     return OWSConfig(n_intervals=cfg.n_intervals, collision_substeps=cfg.collision_substeps,
+                     collision_substeps_end=cfg.collision_substeps_end,
                      termination=cfg.termination, max_iter=cfg.max_iter,
                      stall_iter=cfg.stall_iter, stall_viol=cfg.stall_viol,
                      swing_apex=cfg.swing_apex, stance_hold=cfg.stance_hold,
