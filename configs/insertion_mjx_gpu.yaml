@@ -17,6 +17,9 @@
 # results: <results_dir>/insertion_mjx/<run>/ (mjx_trials.jsonl, mjx_progress.jsonl, trials.csv,
 # table_5_4.csv, agreement.csv, metrics.json: mjx_build_s/<rollout>, mjx_compile_s/<rollout>,
 # mjx_rollout_s/<rollout>, agreement/...)
+# Tables again from the returned folder alone (finished or cut; nothing simulated), here:
+#   .venv/bin/bttamp run configs/insertion_mjx_offline.yaml run=gpu_offline \
+#       'import_dirs=[results/gpu/insertion_mjx/gpu,benchmarks/insertion_mjx_seed0]'
 # CPU check here (session 5, 2 cores at load 4-7): mjx_categories=[dsub,iec] mjx_trials=1
 # t_max=2 mjx_chunk=50: one merged rollout, compile 108 s wall, rollout 4.4 s wall (200 control
 # periods); both trials in Search at 2 s with the host's Meet times (0.50, 0.52 s).

@@ -16,7 +16,11 @@ transcribed in ``insertion_jax_edge``, BNC the spiral, as ``insertion_table``); 
 per-trial results come from ``phases_table`` (an ``insertion_table`` run of the same trials) or
 are run here (``host_phases``). Outcomes of plants made elsewhere merge in from ``import_dirs``
 (``<plant>_trials.jsonl``): a GPU run (``configs/insertion_mjx_gpu.yaml``: ``mjx=true
-host=false``) compares its rollouts with the host outcomes of ``benchmarks/insertion_mjx_seed0``.
+host=false``) compares its rollouts with the host outcomes of ``benchmarks/insertion_mjx_seed0``;
+``configs/insertion_mjx_offline.yaml`` (``cached_only``, nothing simulated) recomputes the tables
+from such folders alone, a cut run's included (a trial it never ended counts in no MJX column;
+``check_import_dirs`` refuses a folder that drew other trials; ``progress_summary`` puts each
+imported rollout's last progress in the metrics; ``tables`` writes them).
 MJX: all trials of a category are ONE batched rollout (``MjxBatch``: the variants without their
 visual pins share one model structure; with ``mjx_merge`` the categories whose benches share one,
 D-Sub, IEC and HDMI, are one rollout of their 150 trials: three compiles for the five
