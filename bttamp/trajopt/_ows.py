@@ -711,7 +711,11 @@ class OWSProblem:
                 blocks = (
                     ()
                     if c.stage_hessian == "graph"
-                    else (self._dynamics_blocks(nlp, stance) + self._between_blocks(nlp))
+                    else (
+                        self._dynamics_blocks(nlp, stance)
+                        + self._between_blocks(nlp)
+                        + self._collision_blocks(nlp)
+                    )  # fmt: skip
                 )
                 self._hessians[stance] = nlp.lagrangian_hessian(
                     built, skip=c.hessian_skip, blocks=blocks
@@ -719,7 +723,8 @@ class OWSProblem:
             opts["hess_lag"] = self._hessians[stance]
         if c.stage_hessian != "graph":  # the constraint Jacobian from the same kind of blocks
             if ("jac", stance) not in self._hessians:
-                blocks = self._dynamics_blocks(nlp, stance, True) + self._between_blocks(nlp, True)
+                blocks = (self._dynamics_blocks(nlp, stance, True)
+                          + self._between_blocks(nlp, True) + self._collision_blocks(nlp, True))  # fmt: skip
                 self._hessians[("jac", stance)] = nlp.constraint_jacobian(built, blocks)
             opts["jac_g"] = self._hessians[("jac", stance)]
         if c.stall_iter > 0:
@@ -768,6 +773,28 @@ class OWSProblem:
             out.append(StageBlock(f"dynamics{j}", self._stage_hessians[key], z_index))
         return tuple(out)
 
+    def _collision_blocks(self, nlp: NLPBuilder, jacobian: bool = False) -> tuple[StageBlock, ...]:
+        """The stage-point self-collision rows (eq. 3.7, ``self_collision{j}``), one block per
+        stage point in its q: the Hessian of ``lam . collision(q)`` (or with ``jacobian`` the
+        rows' Jacobian), compiled with ``stage_hessian="compiled"`` (22 k instructions per
+        point in the graph; session 6)."""
+        if ("collision", jacobian) not in self._stage_hessians:
+            fns = self.fns
+            qt = ca.SX.sym("q", fns.nq)
+            g = fns.collision(qt)
+            if jacobian:
+                fn = ca.Function("ows_collision_jacobian", [qt], [ca.jacobian(g, qt)])
+            else:
+                lam = ca.SX.sym("lam", g.shape[0])
+                H = ca.triu(ca.hessian(ca.dot(lam, g), qt)[0])
+                fn = ca.Function("ows_collision_hessian", [qt, lam], [H])
+            if self.config.stage_hessian == "compiled":
+                fn = compiled(fn)
+            self._stage_hessians[("collision", jacobian)] = fn
+        fn = self._stage_hessians[("collision", jacobian)]
+        idx = nlp.unpack(np.arange(sum(v[1].numel() for v in nlp._vars)))
+        return tuple(StageBlock(f"self_collision{j}", fn, idx[f"q{j}"]) for j in range(2))
+
     def _between_blocks(self, nlp: NLPBuilder, jacobian: bool = False) -> tuple[StageBlock, ...]:
         """The between-knot self-collision rows' Hessian (eq. 3.7 on the Hermite cubic), one
         block per point, by the chain rule through the cubic.
@@ -807,6 +834,8 @@ class OWSProblem:
         if jacobian:
             Jq = ca.substitute(ca.jacobian(fns.collision(qt), qt), qt, qs)
             fn = ca.Function("ows_between_collision_jacobian", [z, cf], [Jq @ A])
+        if c.stage_hessian == "compiled":  # 31 k / 8 k instructions per point (session 6)
+            fn = compiled(fn)
         idx = nlp.unpack(np.arange(sum(v[1].numel() for v in nlp._vars)))
         out = []
         for j in range(2):

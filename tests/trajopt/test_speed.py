@@ -75,14 +75,17 @@ def _fd_curvature(F, x, p, lam, d, eps=1e-4):
     return (phi(eps) - 2 * phi(0.0) + phi(-eps)) / eps**2
 
 
-@pytest.mark.parametrize("group", ["dynamics0", "dynamics1", "self_collision_between1"])
+@pytest.mark.parametrize(
+    "group", ["dynamics0", "dynamics1", "self_collision_between1", "self_collision0"]
+)
 def test_ows_blocks_are_the_curvature_of_their_rows(ows_problem, nominal_solved, group):
     """Each block (stage point k) against finite differences of lam . g of the NLP graph with
     lam on that stage point's rows of the group only, along random directions in its z."""
     sol, _ = nominal_solved
     prob = ows_problem
     nlp, built, F = prob._graph("left")
-    blocks = prob._dynamics_blocks(nlp, "left") + prob._between_blocks(nlp)
+    blocks = (prob._dynamics_blocks(nlp, "left") + prob._between_blocks(nlp)
+              + prob._collision_blocks(nlp))  # fmt: skip
     (block,) = [b for b in blocks if b.group == group]
     offset = 0
     for name, e, _, _ in nlp._g:
@@ -106,7 +109,8 @@ def test_ows_blocks_are_the_curvature_of_their_rows(ows_problem, nominal_solved,
         fd = _fd_curvature(F, x, p, lam, d)
         assert quad == pytest.approx(fd, rel=2e-3, abs=1e-3 * (1 + abs(fd)))
     # the Jacobian blocks: J_k dz against central differences of the group's rows
-    jblocks = prob._dynamics_blocks(nlp, "left", True) + prob._between_blocks(nlp, True)
+    jblocks = (prob._dynamics_blocks(nlp, "left", True) + prob._between_blocks(nlp, True)
+               + prob._collision_blocks(nlp, True))  # fmt: skip
     (jb,) = [b for b in jblocks if b.group == group]
     k, eps = 1, 1e-6
     d = np.zeros_like(x)
