@@ -3,15 +3,23 @@
 The sample (``--ref s4``, the default; ``sample_s5``): 40 candidates of the session-4 full run
 ``results/gait_library/full_s4`` - 16 solver-feasible that failed its MuJoCo re-check, 16 that
 passed, 8 stall stops - evenly spaced through the solving order, all cold-started as the
-library does; ``--ref s3``: session 3's 20 of ``results/gait_library/full`` (swing_apex off).
+library does; ``--ref s5`` (``sample_s6``): 40 of ``results/gait_library/full_s5`` - its 10
+re-check failures (collision dips), 20 passes, 10 stall stops; ``--ref s3``: session 3's 20 of
+``results/gait_library/full`` (swing_apex off). ``--json`` also writes per candidate the
+iterations, CPU, verdicts, cost, collision margin and the largest constraint violation at every
+IPOPT iteration (``traces``, from the stall callback).
 Per candidate it prints the reference class, the verdict, the MuJoCo re-check
 (``recheck_library``'s gate, not timed), IPOPT iterations, CPU s of the whole candidate
 (initial guess + solve, this process, all threads) and IPOPT's split: Hessian, constraint
 Jacobian, the rest (linear solver and IPOPT). ``weighted_cpu_per_candidate_s`` weights the
-three classes' means by their sizes in the full run (562 passed, 106 failed, 67 infeasible):
+three classes' means by their sizes in the full run (full_s4: 562 passed, 106 failed, 67 infeasible;
+full_s5: 592, 10, 133):
 the expected CPU s per candidate of a full run. The OWS settings are the gait_library
-experiment's defaults (session 5: stance_hold midpoints, max_soc 0, stall_iter 45);
-full_s4's are ``--set stance_hold=knots max_soc=4 stall_iter=60``.
+experiment's defaults (session 6: stance_hold midpoints, max_soc 0, stall_iter 45,
+collision_substeps_end 7, termination first_feasible); full_s5's are ``--set
+collision_substeps_end=-1 termination=feasible`` (plus its code: the home pose and the
+collision blocks changed in session 6), full_s4's also ``stance_hold=knots max_soc=4
+stall_iter=60``.
 ``--rows`` picks other positions (e.g. the full run's stall stops with ``--set stall_iter=0``,
 to check whether they are truly infeasible).
 

@@ -15,7 +15,13 @@
 # every stage point, no drift), IPOPT max_soc 0 (OWSConfig; numbers in
 # bttamp/trajopt/_ows.py) and stall_iter 45 (60 before; on the 40-candidate sample the same verdicts and iterations,
 # the stall stops 2.40 instead of 2.85 CPU s): ~1.6-1.7 CPU s per candidate expected on the idle
-# machine, ~12 min wall with two workers.
+# machine, ~12 min wall with two workers. Session 5 full run (full_s5, now pinned in
+# configs/gait_library_full_s5.yaml): 1,266 CPU s, 597/729 + 5/6 feasible, 592 passed, the 10
+# failures collision dips in the last interval. Session 6 defaults: collision_substeps_end 7
+# (no dip on the sample) and termination first_feasible (stall stops had passed through
+# feasible iterates), the home pose computed once, the collision blocks compiled: on the
+# 40-candidate sample 1.16 against 1.76 CPU s per candidate back to back (numbers in
+# bttamp/trajopt/_ows.py).
 experiment: gait_library
 run: full
 crossed_limit: -1

@@ -178,6 +178,39 @@ per candidate times 0.79-0.85 (back to back above) times ~0.96 (stall_iter 45 on
 run's ~9 % stall stops) = 1.5-1.65 CPU s, ~1,100-1,200 CPU s for the 735, at full_s4's
 1.73 busy cores (1,523 CPU s in 882 s wall, the serial re-check and export included) 11-12
 min wall: short of the 10-minute target, which needs 1.4.
+
+Session 6 (``benchmarks/trajopt_sample.py --ref s5``: 40 candidates of the session-5 full run
+``full_s5`` - its 10 re-check failures, 20 passes, 10 stall stops; cold, one BLAS thread, CPU s
+per candidate, weighted by full_s5's class sizes 592 / 10 / 133; CPU here, 2 cores shared, load
+3-9). full_s5's CPU by class: passed 877 s (1.48 per candidate, 21.7 iterations, 68 ms per
+iteration), re-check failures 19 s, stall stops 355 s (2.67 each, 28 % of the run). The sample
+reproduced all 40 verdicts (1.81 CPU s, load 3-6). (1) The collision dips: all 10 lay in the
+OWS's last interval (domain 2, before the end apex) at s = 0.83-0.96 of it, between the
+checked points 0.875 and 1 (or 0.75 and 0.875), 3-28 mm deep and ~0.1 of the interval wide
+(the swing leg's cubic swings through the stance leg's tarsus/toe there).
+``collision_substeps_end`` 7 (every 1/16 in that interval, 8 more rows per domain pair):
+34 feasible, all 34 pass (min margin +5.9 mm), 1.81 CPU s (load 4.5-6); 6 stall stops became
+feasible, 2 feasible ones stalled. (2) The stall stops are not hopeless solves: the violation
+traces (``_StallStop.trace``) of 8 of the 10 reach 1e-6-1e-3 (inside constr_viol_tol 1e-4) at
+iterations 10-20 and then climb back to 0.01-1: the "feasible" stop (two successive acceptable
+iterates, complementarity 1e-2, cost change 1 %) did not fire and IPOPT walked away.
+``termination="first_feasible"`` stops at the first iterate within constr_viol_tol: 37
+feasible, 37 pass, 21.9 iterations (26.4), 1.59 CPU s (load 4.5-7.5), cost median 0.99x of
+the "feasible" stop's on the 30 feasible both ways (0.48-1.52x). (3) The initial guess cost
+0.28-0.33 CPU s per candidate, not the 25 ms measured in session 5: ``home_configuration``
+compiles the menagerie model (~90 ms) and ran in each of the 3 IK solves; computed once
+(``_home``) an IK is 7-10 ms: 1.40 CPU s (load 6.3-6.7, same iterations and verdicts). (4)
+The between-knot collision blocks (31 k / 8 k SX instructions per point, 44 points: 68 % of
+the graph Hessian's SX instructions) and the stage-point collision rows (new
+``_collision_blocks``) compiled like the dynamics blocks: Hessian 794 k -> 511 k instructions,
+~18 -> ~10 ms per evaluation, Jacobian ~5 -> ~3 ms (gcc -O1, ~14 CPU s once, cached): 1.16 CPU
+s. Back to back with the session-5 code (``git archive 579c522``, load 7.7-9.2): 1.16 against
+1.76 CPU s per candidate (0.66x; means 1.24 / 1.93), 22.5 against 29.4 iterations, 55 against
+69 ms per iteration on the 30 feasible both ways (Hessian 12.1 / 15.8 ms, Jacobian 4.1 / 5.3
+ms), 37 / 30 solver-feasible, 37 / 20 pass the re-check, min collision margin +5.4 / -28.4 mm;
+the 3 remaining stall stops trace 3-20 (candidate 522), 0.01-0.3 (609) and 0.05-9 (705).
+Not tried (time): variable scaling, multiplier warm starts, fewer stage points, collision rows
+only for the pairs that come close.
 """
 
 from __future__ import annotations
