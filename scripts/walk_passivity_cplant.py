@@ -34,6 +34,16 @@ that two capsule contacts hold; the pelvis yaw follows (0.06 -> 0.22 -> 0.56 rad
 step), then the swing leg roll error and the lateral footstep error (2 -> 7 -> 19 cm).
 The moment follows the swing foot's forward acceleration (+ in the first third of the step,
 - in the last, sign by stance side): the swing leg's angular momentum about z.
+
+Noisy starts (session 6): ``--init-noise 0.01 --seed S --seeds N`` (or ``--robot-seeds``) draw
+the home-pose joint noise exactly as ``CassieEnv.reset`` does for env seed ``1000 S + b`` (robot
+b, speeds repeated N times: walk_sweep's robots), the controller starts from that state, and
+``--accel A`` ramps each speed at A m/s^2 (walk_sweep's ``accel``). ``vy_step_max`` /
+``vy_step_rms``: the step-mean lateral CoM velocity after ``--settle`` (~0 for a P2 gait; a
+lateral weave shows here first). The MJX sweep's failing PD start (1.0 m/s, seed 1: fell at
+4.5 s in MJX) did not fall here in 6 s (MJX float32 and the C solver part ways), but weaved the
+same way from the same first fault: step-mean v_y +-0.6 m/s with a ~3.7 s period (both plants;
+``WalkingConfig.speed_integral_lateral_gain``).
 """
 
 from __future__ import annotations

@@ -67,6 +67,8 @@ def main():
     ap.add_argument("--accel", type=float, default=None, help="m/s^2 ramp rate (walk_sweep)")
     ap.add_argument("--init-noise", type=float, default=0.0, help="rad, CassieEnv noise")
     ap.add_argument("--seed", type=int, default=0, help="robot b: env seed 1000 seed + b")
+    ap.add_argument("--robot-seeds", type=int, nargs="+", default=None,
+                    help="explicit env seed per --speeds entry (with --seeds 1)")  # fmt: skip
     ap.add_argument("--settle", type=float, default=4.0)
     ap.add_argument("--record-every", type=int, default=20)
     ap.add_argument("--law", default="passivity")
@@ -108,13 +110,18 @@ def main():
         a = jnp.clip(t / jnp.maximum(p[1], 1e-9), 0.0, 1.0)
         return jnp.stack([a * p[0], jnp.zeros(()), jnp.zeros(())])
 
+    env_seeds = 1000 * args.seed + np.arange(len(speeds)) % len(speeds1)
+    if args.robot_seeds is not None:
+        if args.seeds != 1 or len(args.robot_seeds) != len(args.speeds):
+            raise SystemExit("--robot-seeds: one seed per --speeds entry, with --seeds 1")
+        env_seeds = np.tile(np.asarray(args.robot_seeds), len(variants))
     c0, w0 = time.process_time(), time.time()
     log = batched_walks(
         env,
         wcfgs if len(wcfgs) > 1 else wcfgs[0],
         schedule,
         params,
-        1000 * args.seed + np.arange(len(speeds)) % len(speeds1),
+        env_seeds,
         args.seconds,
         args.record_every,
         config_index=which if len(wcfgs) > 1 else None,
@@ -133,7 +140,7 @@ def main():
         new = new[one.time[new] > args.settle]
         s["step_time"] = float(one.t_step[new - 1].mean()) if new.size else float("nan")
         s["sat_per_motor"] = {n: int(c) for n, c in zip(names, one.sat_count[-1], strict=True)}
-        seed = int(1000 * args.seed + b % len(speeds1))
+        seed = int(env_seeds[b])
         row = {"variant": variants[which[b]], "speed": float(v), "seed": seed}
         rows.append({**row, **{k: _py(x) for k, x in s.items()}})
         print(json.dumps(rows[-1]), flush=True)

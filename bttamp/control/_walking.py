@@ -145,8 +145,21 @@ class WalkingConfig:
     speed_integral_limit: float = 0.5  # m/s, clip of that integral (added to the command)
     # Gain of the lateral (heading-frame y) part of that integral, 1/s; None: the same gain.
     # After a lateral push the y error integrates to a lateral velocity bias the footsteps
-    # then follow (the robot drifts back against the push for seconds).
-    speed_integral_lateral_gain: float | None = None
+    # then follow (the robot drifts back against the push for seconds). Session 6: 0 (was
+    # None, 0.5 1/s) for the PD law's sake (the passivity law keeps None in LAW_DEFAULTS).
+    # The y integral is a lateral *position* feedback, v_int_y = -k (y_com - y_com(0)),
+    # closed around the ALIP lateral velocity response, which lags about two steps and
+    # overshoots (3-4x: v_int_y of +-0.15 m/s drove step-mean v_y of +-0.6 m/s). With PD
+    # (T = 0.37 s at 1 m/s) that loop weaves, period ~10 steps (3.7 s), +-0.3 m, seeded by the
+    # start (the first step from the 0.28 m home stance leaves 0.36 m/s lateral velocity
+    # against the orbit's 0.2 m/s, the second footstep is clipped at min_width and the
+    # integral winds to -0.12 m/s by 1.4 s); the weave's crossing-step demand (min_width clip)
+    # is where the MJX sweep's PD 1.0 m/s start (seed 1, 0.01 rad noise, 1 m/s^2 ramp) fell at
+    # 4.5 s (footstep 29 cm off). C plant, PD 1.0 m/s, seeds 0/1, 10 s: step-mean |v_y| max
+    # 0.40 / 0.45 m/s and footsteps 1.1-1.2 / 4.7-5.3 cm median / max with 0.5; 0.00 m/s and
+    # 1.1 / 1.2 cm with 0 (mean speed 1.033 / 1.030 against 1.031 / 1.029); with no integral
+    # at all (speed_integral_gain 0) 1.121 m/s: the sagittal part is needed.
+    speed_integral_lateral_gain: float | None = 0.0
     ik_damping: float = 1e-6  # Tikhonov term of the output-to-joint map
     rigid_outputs: bool = True  # leg outputs on the motor side (springs relaxed)
     # Passivity qdd_r with Jdot_y qdot (output curvature). Off: measured no better (C plant,
@@ -274,6 +287,9 @@ class WalkingConfig:
 LAW_DEFAULTS: dict[str, dict] = {
     "pd": {},
     "passivity": {
+        # The lateral speed integral at the sagittal gain, as measured (60 s walks, pushes
+        # 32 / 32); its step-mean v_y stayed <= 0.01 m/s (C plant, 2.0 m/s, 4 seeds, 8 s).
+        "speed_integral_lateral_gain": None,
         "step_period": 0.3,
         "max_step": 0.8,
         "step_width": 0.12,
