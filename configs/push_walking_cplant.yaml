@@ -20,6 +20,10 @@
 #   speed_integral_lateral_gain=0.0 n_phases=8 (run=wp_on_v05_latint0, 123 s CPU; PD, 0.5 m/s):
 #     32 / 32 up and recovered (89-100 %; 17 / 17 toward the stance foot): without the lateral
 #     speed integral nothing winds up during the push (unpushed walking with it not measured).
+#   Session 6: speed_integral_lateral_gain is 0 by default for PD (WalkingConfig; unpushed, the
+#     lateral integral made the PD gait weave from noisy starts), so the PD rows above measured
+#     with the integral on are now walking.speed_integral_lateral_gain=0.5; passivity keeps it.
+#     (step_timing, speed_integral_lateral_gain at the top level: old spellings of walking.*.)
 experiment: push_demo
 run: walking_cplant
 plant: c
