@@ -23,6 +23,7 @@ stacks the per-trial fields).
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -36,9 +37,54 @@ from bttamp.manipulation.skills.insertion_contact import (
 )
 from bttamp.manipulation.skills.insertion_edge import edge_bounds
 from bttamp.manipulation.skills.insertion_jax import PHASE_NAMES, InsertionPolicy, PlantObs
-from bttamp.manipulation.skills.insertion_world import JOINTS, make_bench, mouth_height
+from bttamp.manipulation.skills.insertion_world import (
+    JOINTS,
+    BenchConfig,
+    make_bench,
+    mouth_height,
+)
 
-__all__ = ["MjxBatch", "batch_models", "c_obs", "run_host", "structure_key", "trial_params"]
+__all__ = [
+    "MjxBatch",
+    "MjxSolver",
+    "batch_models",
+    "c_obs",
+    "run_host",
+    "structure_key",
+    "trial_params",
+]
+
+
+class MjxSolver(NamedTuple):
+    """Solver and contact settings of the MJX benches only (the C-MuJoCo host keeps MuJoCo's
+    defaults: 100 iterations, 50 line-search iterations, tolerance 1e-8, ls_tolerance 0.01,
+    all contacts).
+
+    Why (``benchmarks/insertion_mjx_solver.py``): the MJX solver is a ``while_loop`` (under
+    ``vmap``: until the slowest trial converges) around a line search that is a ``lax.scan``
+    of ``ls_iterations`` with a ``lax.cond`` per iteration, which ``vmap`` turns into a
+    select: every solver iteration pays all ``ls_iterations``. The bench needs few: see the
+    measurements in ``insertion_mjx``'s docstring.
+
+    Attributes:
+      iterations: solver iterations at most (``opt.iterations``).
+      ls_iterations: line-search iterations per solver iteration (``opt.ls_iterations``).
+      tolerance: solver tolerance (``opt.tolerance``, relative cost improvement / gradient).
+      ls_tolerance: line-search tolerance (``opt.ls_tolerance``).
+      max_contacts: contacts kept per step, the deepest (``BenchConfig.max_contacts``); -1:
+        every candidate pair's (D-Sub 180, BNC 360, RJ45 264).
+    """
+
+    iterations: int = 100
+    ls_iterations: int = 50
+    tolerance: float = 1e-8
+    ls_tolerance: float = 0.01
+    max_contacts: int = -1
+
+    def apply(self, model) -> None:
+        """Sets the solver options on C ``model`` (an MJX bench's: put into MJX after)."""
+        model.opt.iterations, model.opt.ls_iterations = self.iterations, self.ls_iterations
+        model.opt.tolerance, model.opt.ls_tolerance = self.tolerance, self.ls_tolerance
 
 
 def trial_params(policy: InsertionPolicy, g, phase=None):
@@ -201,9 +247,11 @@ class MjxBatch:
       port_poses: (B, 6) true port poses (hole frame, m / rad).
       phase: ``PhaseParams`` overrides (as the host); chunk: control periods per call of the
         jitted chunk function (1: no scan over periods).
+      solver: ``MjxSolver`` (None: MuJoCo's settings, as the host).
     """
 
-    def __init__(self, policy: InsertionPolicy, g, port_poses, phase=None, chunk: int = 100):
+    def __init__(self, policy: InsertionPolicy, g, port_poses, phase=None, chunk: int = 100,
+                 solver: MjxSolver | None = None):  # fmt: skip
         from mujoco import mjx
 
         port_poses = np.asarray(port_poses, float)
@@ -211,7 +259,13 @@ class MjxBatch:
         if len(gs) != len(port_poses):
             raise ValueError(f"MjxBatch: {len(gs)} variants for {len(port_poses)} port poses")
         self.policy, self.g, self.chunk = policy, gs, chunk
-        benches = [make_bench(gi, pp, visual=False) for gi, pp in zip(gs, port_poses, strict=True)]
+        self.solver = MjxSolver() if solver is None else solver
+        cfg = BenchConfig(max_contacts=self.solver.max_contacts)
+        benches = [
+            make_bench(gi, pp, cfg, visual=False) for gi, pp in zip(gs, port_poses, strict=True)
+        ]
+        for b in benches:
+            self.solver.apply(b.model)
         b0 = benches[0]
         self.model = b0.model
         # built on the host CPU (thousands of small arrays per trial), then put on the default

@@ -74,6 +74,11 @@ class BenchConfig:
       friction: sliding friction coefficient of every geom.
       marker: add the hand camera and the port's marker (PBVS Meet); off: the bench is
         unchanged.
+      max_contacts: > 0: the model's numeric ``max_contact_points``: of all the contacts MJX
+        computes every step (a fixed number: every candidate geom pair's, e.g. 180 for D-Sub),
+        only this many, the deepest, become constraint rows (``mjx.collision``'s ``top_k``);
+        C MuJoCo ignores it (its physics is unchanged); set on the MJX benches only
+        (``insertion_jax_plant.MjxSolver``). -1: all.
     """
 
     timestep: float = 0.002
@@ -83,6 +88,7 @@ class BenchConfig:
     inertia: float = 2.0e-3
     friction: float = 0.3
     marker: bool = False
+    max_contacts: int = -1
 
 
 def rotvec_to_quat(r) -> np.ndarray:
@@ -191,6 +197,8 @@ def make_bench(g: ac.ConnectorGeometry, port_pose=(0.0,) * 6, cfg: BenchConfig |
                     objtype=mujoco.mjtObj.mjOBJ_SITE, objname="plug_tip")  # fmt: skip
     for geom in spec.geoms:  # plastic/metal parts: sliding friction 0.3 (MuJoCo's default 1)
         geom.friction = [friction, 0.005, 0.0001]
+    if cfg.max_contacts > 0:  # read by MJX only
+        spec.add_numeric(name="max_contact_points", data=[float(cfg.max_contacts)])
     model = spec.compile()
     if not visual:
         _strip_visual(spec, model)
