@@ -226,7 +226,7 @@ def main() -> None:
         jax.block_until_ready(exe(mxb, d0))
         w0, p0 = time.perf_counter(), time.process_time()
         d1, (niter, ncon) = jax.block_until_ready(exe(mxb, d0))
-        wall, cpu = time.perf_counter() - w0, time.process_time() - p0
+        wall, cpu_s = time.perf_counter() - w0, time.process_time() - p0
         niter, ncon = np.asarray(niter), np.asarray(ncon)
         cref = [c_ref(b, r[4], m) for b, r, m in zip(benches, rows, ms, strict=True)]
         q1, s1 = np.asarray(d1.qpos), np.asarray(d1.sensordata)
@@ -243,7 +243,7 @@ def main() -> None:
             e["dq"].append(1e3 * float(np.abs(q1[j] - q_c).max()))
             e["dF"].append(float(np.abs(s1[j] - s_c).max()))
         out = {"compile_s": comp[0], "compile_cpu_s": comp[1],
-               "ms_per_step": 1e3 * wall / args.steps, "cpu_ms_per_step": 1e3 * cpu / args.steps,
+               "ms_per_step": 1e3 * wall / args.steps, "cpu_ms_per_step": 1e3 * cpu_s / args.steps,
                "batch": len(rows), "batch_max_niter_mean": float(niter.max(0).mean()),
                "batch_max_niter_max": int(niter.max()),
                "niter_pct": {q: float(np.percentile(niter, q)) for q in (50, 90, 99, 100)},
