@@ -152,7 +152,8 @@ def test_hessian_settings_keep_old_sweep_fingerprints():
     names = [f.name for f in dataclasses.fields(base)]
     old = [n for n in names if n not in ("stage_hessian", "hessian_skip")]
     old = [n for n in old if not n.startswith("swing_apex")]  # left out when off
-    s5 = {"stance_hold": "knots", "max_soc": 4, "mumps_pivot_order": 7}  # session 5: left
+    s5 = {"stance_hold": "knots", "max_soc": 4, "mumps_pivot_order": 7,  # sessions 5-6: left
+          "collision_substeps_end": -1}  # fmt: skip
     old = [n for n in old if n not in s5]  # out of the key at their old values
     base = dataclasses.replace(base, **s5)
     expected = "OWSConfig(" + ", ".join(f"{n}={getattr(base, n)!r}" for n in old) + ")"
@@ -162,6 +163,7 @@ def test_hessian_settings_keep_old_sweep_fingerprints():
     assert _config_key(dataclasses.replace(base, stance_hold="midpoints")) != expected
     assert _config_key(dataclasses.replace(base, max_soc=0)) != expected
     assert _config_key(dataclasses.replace(base, mumps_pivot_order=0)) != expected
+    assert _config_key(dataclasses.replace(base, collision_substeps_end=7)) != expected
 
 
 def test_initial_guess_poses_are_memoised(ows_problem, nominal, nominal_solved):
