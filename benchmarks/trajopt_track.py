@@ -71,6 +71,9 @@ if "concurrency_optimized_scheduler" not in os.environ.get("XLA_FLAGS", ""):  # 
     # the CPU deadlock of jit(vmap(scan(mjx.step))) at batch >= 64
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") +
                                " --xla_cpu_enable_concurrency_optimized_scheduler=false")  # fmt: skip
+# a resumed run (--resume) reuses the compiled scan
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
+                      str(pathlib.Path.home() / ".cache" / "bttamp" / "jax"))  # fmt: skip
 
 import numpy as np  # noqa: E402
 

@@ -114,6 +114,9 @@ class PrimitiveConfig:
     # clipped to +-ankle_limit N m (the capsule foot's line contact holds ~ m g 0.08 m).
     ankle_gain: float = 300.0
     ankle_limit: float = 35.0
+    # ... plus ankle_pos_gain (N m per m) times the CoM position error past the stance foot
+    # (x - x_primitive(t), world x), same sign and clip
+    ankle_pos_gain: float = 0.0
     # the swing leg's desired outputs (slots 4-8): "primitive" (every stage point) or "direct"
     # (one Hermite segment per domain from its first knot to its last, ``swing_direct``: the
     # primitive's lift-off / apex and landing states, not its path between them; many
@@ -122,6 +125,12 @@ class PrimitiveConfig:
     swing_start_rate: float = 1.0  # "direct": scale of the first knot's swing-output rates
     # "direct": extra swing-leg shortening mid-swing in domain 0 (sin^2 bump, m)
     swing_clearance: float = 0.0
+    # Not in the primitive: the swing foot's landing point moved by place_gain (s, x and y)
+    # times the CoM velocity error (robot - primitive, world x / y) during domain 0 (a
+    # capture-point-like correction, ramped in by a smoothstep of the swing phase, applied
+    # to the swing leg's pitch / roll angles as shift / leg length); needs the reference's vy
+    place_gain: tuple[float, float] = (0.0, 0.0)
+    place_start: float = 0.0  # fraction of T_0 at which the correction's ramp starts
     touchdown_phase: float = 0.55  # earliest fraction of T_0 at which contact switches domain
     max_phase: float = 1.25  # domain 0 ends here (fraction of T_0) even without contact
     contact_height: float = 0.004  # lowest foot-capsule point below this is contact, m
@@ -142,6 +151,8 @@ class PrimitiveConfig:
                              f"{self.swing_path!r}")  # fmt: skip
         if self.clock not in ("time", "com"):
             raise ValueError(f"PrimitiveConfig.clock: expected 'time' or 'com', got {self.clock!r}")
+        if not 0.0 <= self.place_start < 1.0:
+            raise ValueError("PrimitiveConfig.place_start: need 0 <= place_start < 1")
         if not 0.0 < self.touchdown_phase <= self.max_phase:
             raise ValueError("PrimitiveConfig: need 0 < touchdown_phase <= max_phase")
 
@@ -156,6 +167,7 @@ class PrimitiveReference(NamedTuple):
     stance: jax.Array  # () int32, stance leg of domain 0 (0 left, 1 right)
     x: jax.Array  # (2, P) CoM minus stance-foot centre along world x (the phase variable), m
     vx: jax.Array  # (2, P) CoM velocity along world x, m/s
+    vy: jax.Array | None = None  # (2, P) CoM velocity along world y, m/s (``place_gain``)
 
 
 class PrimitiveState(NamedTuple):
@@ -185,8 +197,9 @@ def primitive_outputs(
     idx: CassieIndices, mx: mjx.Model, data: mjx.Data, qpos: jax.Array, qvel: jax.Array,
     stance: jax.Array,
 ) -> tuple[jax.Array, jax.Array]:  # fmt: skip
-    """(y (9,), dy (9,), x, vx) of eq. 3.8 (heading 0) at a full-model state, the stance leg
-    given; x, vx: the CoM's position past the stance-foot centre and velocity along world x.
+    """(y (9,), dy (9,), x, vx, vy) of eq. 3.8 (heading 0) at a full-model state, the stance
+    leg given; x, vx: the CoM's position past the stance-foot centre and velocity along world
+    x; vy: its velocity along world y.
 
     Args:
       idx: index tables; mx: the MJX model; data: any ``mjx.Data`` of it (a template).
@@ -204,7 +217,8 @@ def outputs_of_data(idx: CassieIndices, d: mjx.Data, stance: jax.Array):
     (e.g. ``mjx.put_data`` of a C ``mj_forward``)."""
     kin = cassie_kinematics(idx, d)
     out = virtual_outputs(idx, kin, d.qpos, stance, jnp.zeros(()))
-    return out.y, out.jac @ d.qvel, kin.com[0] - kin.foot_pos[stance, 0], kin.com_vel[0]
+    x = kin.com[0] - kin.foot_pos[stance, 0]
+    return out.y, out.jac @ d.qvel, x, kin.com_vel[0], kin.com_vel[1]
 
 
 def reference_at(ref: PrimitiveReference, domain: jax.Array, t: jax.Array):
@@ -353,6 +367,15 @@ def make_primitive_controller(
                 ph0 = jnp.clip(state.t_dom * w0, 0.0, jnp.pi) * (state.domain == 0)
                 y_d = y_d.at[7].add(-cfg.swing_clearance * jnp.sin(ph0) ** 2)
                 dy_d = dy_d.at[7].add(-cfg.swing_clearance * w0 * jnp.sin(2 * ph0) * (ph0 < jnp.pi))
+        if any(cfg.place_gain):  # footstep correction on the CoM velocity error, domain 0
+            dom = state.domain
+            v_ref = jnp.stack([jnp.interp(t_ref, ref.t[dom], ref.vx[dom]),
+                               jnp.interp(t_ref, ref.t[dom], ref.vy[dom])])  # fmt: skip
+            sp = jnp.clip((state.t_dom / ref.t[0, -1] - cfg.place_start) /
+                          (1.0 - cfg.place_start), 0.0, 1.0)  # fmt: skip
+            ramp = sp * sp * (3.0 - 2.0 * sp) * (dom == 0)
+            shift = jnp.asarray(cfg.place_gain) * (kin.com_vel[:2] - v_ref) * ramp
+            y_d = y_d.at[6].add(shift[0] / y_d[7]).at[4].add(shift[1] / y_d[7])
         if cfg.liftoff:  # trailing-leg lift-off bump, domain 1 only (slot 7: swing leg length)
             T1 = ref.t[1, -1] * cfg.liftoff_phase
             w = jnp.pi / T1
@@ -386,8 +409,11 @@ def make_primitive_controller(
         if cfg.ankle_gain:  # CoM-velocity feedback through the stance ankle (not in the thesis)
             vx_ref = jnp.interp(t_ref, ref.t[state.domain], ref.vx[state.domain])
             sign = jnp.sign(data.xaxis[foot_jnt[st], 1])  # + about +y: toe down, CoP forward
-            tau_a = jnp.clip(cfg.ankle_gain * (kin.com_vel[0] - vx_ref) * sign,
-                             -cfg.ankle_limit, cfg.ankle_limit)  # fmt: skip
+            fb = cfg.ankle_gain * (kin.com_vel[0] - vx_ref)
+            if cfg.ankle_pos_gain:
+                x_ref = jnp.interp(t_ref, ref.t[state.domain], ref.x[state.domain])
+                fb = fb + cfg.ankle_pos_gain * (kin.com[0] - kin.foot_pos[st, 0] - x_ref)
+            tau_a = jnp.clip(fb * sign, -cfg.ankle_limit, cfg.ankle_limit)
             raw = raw.at[a_st].add(tau_a / gear[a_st])
         ctrl = jnp.clip(raw, lo, hi)
         new = state._replace(

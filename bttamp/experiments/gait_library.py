@@ -99,6 +99,9 @@ class Config(ExperimentConfig):
     track_controller: str = "primitive"
     track_plant: str = "c"
     track_primitive: dict = {}  # PrimitiveConfig overrides for "primitive" (lists: tuples)
+    # TrackConfig.end_test: "margin" (end apex within one cell width of the primitive's) or
+    # "cell" (end apex in the transition's table cells (ns, nl)); both counts are reported
+    track_end_test: str = "margin"
     track_results: str = ""  # or merge a track_results.npz of benchmarks/trajopt_track.py
     track_law: str = "pd"  # walking controller law of the in-process tracking
     track_batch: int = 0  # primitives per vmapped MJX call (0: all)
@@ -294,7 +297,15 @@ def _track_stage(cfg: Config, lib, keep: np.ndarray, out: RunDir):
         else:
             raise ValueError(f"gait_library.track_controller: expected 'primitive' or 'walking', "
                              f"got {cfg.track_controller!r}")  # fmt: skip
-        v = track_verdict(end, inputs)
+        from bttamp.trajopt import CandidateSpec, TrackConfig
+
+        parts = CandidateSpec(step_widths=(cfg.crossed_width, 0.25, 0.35)).partitions()
+        v = track_verdict(end, inputs, TrackConfig(end_test=cfg.track_end_test), parts)
+        other = "cell" if cfg.track_end_test == "margin" else "margin"
+        metrics[f"tracked_with_end_test_{other}"] = int(
+            track_verdict(end, inputs, TrackConfig(end_test=other), parts)["tracked"].sum()
+        )  # fmt: skip
+        metrics["track_end_in_table_cell"] = int(v["end_cell_ok"].sum())
         rows, ok, reason = inputs["row"], v["tracked"], v["reason"]
         np.savez(out.path / "track_results.npz", row=rows, **v)
         metrics["track_time_s"] = time.perf_counter() - t0

@@ -159,6 +159,7 @@ import numpy as np
 
 __all__ = ["TrackConfig", "to_full_state", "tracking_inputs", "track_primitives"]
 __all__ += ["track_verdict", "euler_zyx_quat", "track_direct", "primitive_references"]
+__all__ += ["end_cells"]
 
 # rigid-model foot capsule ends (bttamp.trajopt._cassie_model.FOOT_TOE / FOOT_HEEL); copied
 # so that this module does not import the casadi side of the package (tests check equality)
@@ -176,6 +177,16 @@ class TrackConfig:
     # sagittal / lateral position cell widths (CandidateSpec.sag/lat_pos_margin)
     vel_tol: tuple[float, float] = (0.1, 0.12)  # m/s, end CoM velocity (x, y): the velocity
     # cell widths (CandidateSpec.sag/lat_vel_margin)
+    # the end-apex test: "margin" (pos_tol / vel_tol about the primitive's own end apex) or
+    # "cell" (the end apex in the table cells (ns, nl) of the transition: what the
+    # synthesizer's entry feasible[cs, cl, f, ns, nl, l, w] asserts; needs track_verdict's
+    # partitions and inputs["index"])
+    end_test: str = "margin"
+
+    def __post_init__(self):
+        if self.end_test not in ("margin", "cell"):
+            raise ValueError(f"TrackConfig.end_test: expected 'margin' or 'cell', got "
+                             f"{self.end_test!r}")  # fmt: skip
 
 
 # ------------------------------------------------------------------ TO state -> full model
@@ -316,7 +327,8 @@ def tracking_inputs(lib, keep: np.ndarray, full: mujoco.MjModel, to_joints,
       full: the simulation model (``CassieEnv(...).mj_model``).
       to_joints: the TO model's joint names in coordinate order.
 
-    Returns ``{"row": (k,) library rows, "qpos": (k, nq), "qvel": (k, nv), "stance": (k,) 0/1,
+    Returns ``{"row": (k,) library rows, "index": (k, 7) their table index (cs, cl, f, ns, nl,
+    l, w), "qpos": (k, nq), "qvel": (k, nv), "stance": (k,) 0/1,
     "target": (k, 3) m world landing capsule centre, "durations": (k, 2) s, "end_pos": (k, 2)
     m CoM rel. new stance foot centre, "end_vel": (k, 2) m/s, "start_foot": (k, 3) m swing foot
     capsule centre at the start, "td_com" / "td_com_vel": (k, 3) the primitive's CoM at the
@@ -359,6 +371,7 @@ def tracking_inputs(lib, keep: np.ndarray, full: mujoco.MjModel, to_joints,
         res.update(_stage_points(lib, rows, full, to_joints))
     res.update(
         row=rows, stance=np.asarray(lib.stance)[rows].astype(np.int32),
+        index=np.asarray(lib.index)[rows].astype(np.int32),
         durations=np.asarray(lib.durations)[rows].astype(float),
         end_pos=np.asarray(lib.params)[rows, 4:6].astype(float),
         end_vel=np.asarray(lib.params)[rows, 6:8].astype(float),
@@ -392,7 +405,33 @@ def _stage_points(lib, rows: np.ndarray, full: mujoco.MjModel, to_joints) -> dic
 
 
 # ------------------------------------------------------------------ verdict (pure numpy)
-def track_verdict(end: dict, inputs: dict, config: TrackConfig | None = None) -> dict:
+def end_cells(end: dict, inputs: dict, partitions) -> tuple[np.ndarray, np.ndarray]:
+    """(sagittal, lateral) table cells (k,) of the end-apex records: the CoM relative to the
+    new stance foot's capsule centre, turned into the new stance frame as the candidates'
+    end keyframes are (``bttamp.trajopt._candidates.make_candidates``: world lateral =
+    -stance_sign(f) x the table's lateral state, f = ``inputs["index"][:, 2]`` the start
+    stance), then ``bttamp.templates.cell_of`` of the table partitions ``(sag, lat)``
+    (``CandidateSpec.partitions()``). NaN records give cell -1."""
+    import jax
+    import jax.numpy as jnp
+
+    from bttamp.templates import cell_of
+
+    sag, lat = partitions
+    cell_of = jax.jit(cell_of)  # one small compile instead of many eager ops
+    f = {k: np.asarray(v, float) for k, v in end.items() if k in ("com", "com_vel", "stance_foot")}
+    pos = f["com"][:, :2] - f["stance_foot"][:, :2]
+    vel = f["com_vel"][:, :2]
+    si = np.where(np.asarray(inputs["index"])[:, 2] == 1, 1.0, -1.0)  # stance_sign(f)
+    bad = ~(np.isfinite(pos).all(1) & np.isfinite(vel).all(1))
+    pos, vel = np.nan_to_num(pos), np.nan_to_num(vel)
+    cs = np.asarray(cell_of(sag, jnp.asarray(pos[:, 0]), jnp.asarray(vel[:, 0])))
+    cl = np.asarray(cell_of(lat, jnp.asarray(-si * pos[:, 1]), jnp.asarray(-si * vel[:, 1])))
+    return np.where(bad, -1, cs), np.where(bad, -1, cl)
+
+
+def track_verdict(end: dict, inputs: dict, config: TrackConfig | None = None,
+                  partitions=None) -> dict:  # fmt: skip
     """Per primitive, whether the walking controller tracked it (module docstring, step 3).
 
     Args:
@@ -404,10 +443,20 @@ def track_verdict(end: dict, inputs: dict, config: TrackConfig | None = None) ->
         ``end_com`` - ``target`` and ``end_com_vel`` where present - the primitive's own end
         state on the full model -, else the keyframe's ``end_pos``, ``end_vel``).
 
+      partitions: optional (sag, lat) table partitions (``CandidateSpec.partitions()``) with
+        ``inputs["index"]`` (k, 7) the table index (cs, cl, f, ns, nl, l, w) of each row:
+        adds ``end_cell`` (k, 2) and ``end_cell_ok`` (the end apex in (ns, nl),
+        ``end_cells``); needed by ``end_test="cell"``.
+
     Returns ``{"tracked": (k,) bool, "reason": (k,) str, "foot_err": m, "pos_err": (k, 2) m,
     "vel_err": (k, 2) m/s}``; ``reason`` names the first failed test ("" when tracked).
+    With ``config.end_test="cell"`` the two end-apex margin tests are replaced by one,
+    "end apex off its table cell".
     """
     c = TrackConfig() if config is None else config
+    if c.end_test == "cell" and (partitions is None or "index" not in inputs):
+        raise ValueError("track_verdict: TrackConfig.end_test='cell' needs partitions and "
+                         "inputs['index'] (tracking_inputs writes it)")  # fmt: skip
     f = {k: np.asarray(v) for k, v in end.items()}
     swing = 1 - np.asarray(inputs["stance"])
     foot_err = np.linalg.norm(f["td_pos"][:, :2] - np.asarray(inputs["target"])[:, :2], axis=1)
@@ -423,16 +472,27 @@ def track_verdict(end: dict, inputs: dict, config: TrackConfig | None = None) ->
         ("diverged", f["ok"].astype(bool)),
         ("no single touch-down", (f["step_count"] == 1) & (f["stance"] == swing)),
         ("touch-down off target", foot_err <= c.foot_tol),
-        ("end CoM position off the cell", np.all(np.abs(pos_err) <= np.asarray(c.pos_tol), 1)),
-        ("end CoM velocity off the cell", np.all(np.abs(vel_err) <= np.asarray(c.vel_tol), 1)),
     ]
+    extra = {}
+    if partitions is not None and "index" in inputs:
+        cs, cl = end_cells(end, inputs, partitions)
+        index = np.asarray(inputs["index"])
+        extra = {"end_cell": np.stack([cs, cl], 1),
+                 "end_cell_ok": (cs == index[:, 3]) & (cl == index[:, 4])}  # fmt: skip
+    if c.end_test == "cell":
+        tests.append(("end apex off its table cell", extra["end_cell_ok"]))
+    else:
+        tests += [
+            ("end CoM position off the cell", np.all(np.abs(pos_err) <= np.asarray(c.pos_tol), 1)),
+            ("end CoM velocity off the cell", np.all(np.abs(vel_err) <= np.asarray(c.vel_tol), 1)),
+        ]
     tracked = np.ones(len(foot_err), bool)
     reason = np.full(len(foot_err), "", dtype=object)
     for name, ok in tests:
         reason[tracked & ~ok] = name
         tracked &= ok
     return {"tracked": tracked, "reason": reason.astype(str), "foot_err": foot_err,
-            "pos_err": pos_err, "vel_err": vel_err}  # fmt: skip
+            "pos_err": pos_err, "vel_err": vel_err, **extra}  # fmt: skip
 
 
 # ------------------------------------------------------------------ MJX stage
@@ -652,14 +712,16 @@ def primitive_references(inputs: dict, env, kinematics: str = "mjx"):
         batch = jax.tree.map(lambda *a: jnp.stack(a), *datas)
         st = jnp.broadcast_to(dom_st[:, :, None], shape).reshape(-1)
         flat = jax.jit(jax.vmap(lambda dd, s: outputs_of_data(idx, dd, s)))(batch, st)
-        y, dy, x, vx = (jnp.reshape(a, shape + a.shape[1:]).astype(jnp.float32) for a in flat)
+        y, dy, x, vx, vy = (jnp.reshape(a, shape + a.shape[1:]).astype(jnp.float32)
+                            for a in flat)  # fmt: skip
     elif kinematics == "mjx":
-        y, dy, x, vx = jax.jit(knots)(f32(inputs["ref_qpos"]), f32(inputs["ref_qvel"]), dom_st)
+        y, dy, x, vx, vy = jax.jit(knots)(f32(inputs["ref_qpos"]), f32(inputs["ref_qvel"]),
+                                          dom_st)  # fmt: skip
     else:
         raise ValueError(f"primitive_references: kinematics must be 'mjx' or 'c', got "
                          f"{kinematics!r}")  # fmt: skip
     return PrimitiveReference(t=f32(inputs["ref_t"]), y=y, dy=dy, u=f32(inputs["ref_u"]),
-                              stance=stance, x=x, vx=vx)  # fmt: skip
+                              stance=stance, x=x, vx=vx, vy=vy)  # fmt: skip
 
 
 def _direct_tick(ctl, idx, mx, recompute: bool):
@@ -680,7 +742,7 @@ def _direct_tick(ctl, idx, mx, recompute: bool):
 
 def track_direct(
     inputs: dict, env=None, config=None, plant: str = "c", batch: int = 0, extra_time=0.1,
-    progress=None, log: bool = False, resume_dir=None,
+    progress=None, log: bool = False, resume_dir=None, handover: int = 0, walking=None,
 ) -> dict:  # fmt: skip
     """Tracks every primitive of ``inputs`` with the primitive-tracking controller
     (``bttamp.control.make_primitive_controller``: PD on the Table 3.1 outputs with the
@@ -713,6 +775,14 @@ def track_direct(
         ``com_vel``, ``domain``, ``t_dom``, ``y``, ``y_des`` (outputs and desired, eq. 3.8),
         ``grf`` (k, ticks, 2, 3) world contact force on each foot, N, ``feet`` (k, ticks, 2, 3)
         foot capsule centres (left, right), m.
+      handover: C plant: after the end-apex record, hand the robot to the ALIP walking
+        controller (``bttamp.control.make_walking_controller``, ``walking`` config, default
+        its defaults) for this many more steps; adds ``ho_steps`` (walking touch-downs made,
+        int), ``ho_fallen`` (fell or diverged before them) and ``ho_time`` (s walked). The
+        hand-over state: the current stance, a fresh swing of the remaining T1 from where
+        the swing foot is (the controller's ``init`` with ``duration`` T1), commanded the end
+        keyframe's velocity (``inputs["end_vel"]``), heading 0; each further step gets up to
+        ``walking.max_phase`` of its period.
       resume_dir: a folder: each batch's records are saved there as ``batch_<first row>.npz``
         (with the rows and the batch size) and a batch already there is loaded, not run
         again (an interrupted run resumes; delete the folder for a new controller config).
@@ -759,7 +829,13 @@ def track_direct(
         ref = jax.tree.map(lambda a, p=pad: a[p], refs)
         sub = {key: np.asarray(inputs[key])[pad] for key in ("qpos", "qvel")}
         if plant == "c":
-            out = run(env, ctl, ref, sub, T[pad], n_ticks, progress, log)
+            ho = None
+            if handover:
+                from bttamp.control import WalkingConfig
+
+                wc = WalkingConfig() if walking is None else walking
+                ho = (handover, wc, np.asarray(inputs["end_vel"], float)[pad])
+            out = run(env, ctl, ref, sub, T[pad], n_ticks, progress, log, ho)
         else:
             out = run(sub, ref, T[pad])
             if progress is not None:
@@ -777,8 +853,9 @@ _REC = ("fallen", "ok", "step_count", "stance", "td_pos", "com", "com_vel", "sta
         "time", "td_time", "td_com", "td_com_vel", "sat_ticks")  # fmt: skip
 
 
-def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
-    """C MuJoCo plant (``track_direct``'s ``plant="c"``)."""
+def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log, handover=None) -> dict:
+    """C MuJoCo plant (``track_direct``'s ``plant="c"``); ``handover``: None or (steps,
+    WalkingConfig, (b, 2) commanded velocities)."""
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
@@ -787,6 +864,34 @@ def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
     b = len(T)
     tick = _direct_tick(ctl, ctl.indices, env.sys, recompute=True)
     data0 = mjx.make_data(env.sys)
+    if handover is not None:
+        from bttamp.control import WalkCommand, make_walking_controller
+
+        n_ho, wcfg, v_cmd = handover
+        walk = make_walking_controller(m, env.sys, wcfg, env.dt)
+        mx = env.sys
+
+        def full(qpos, qvel):
+            d = data0.replace(qpos=qpos, qvel=qvel)
+            return mjx.crb(mx, mjx.com_vel(mx, mjx.com_pos(mx, mjx.kinematics(mx, d))))
+
+        def w_init(qpos, qvel, stance, t_left):
+            d = full(qpos, qvel)
+            return walk.init(d, 0)._replace(stance=stance, duration=t_left)
+
+        def w_tick(ws, qpos, qvel, v):
+            cmd = WalkCommand(velocity=v, heading=jnp.zeros(()))
+            return walk.step(ws, full(qpos, qvel), cmd)
+
+        w_init, w_tick = jax.jit(jax.vmap(w_init)), jax.jit(jax.vmap(w_tick))
+        v_cmd = jnp.asarray(v_cmd, jnp.float32)
+        ws = None
+        ho_on, ho_done = np.zeros(b, bool), np.zeros(b, bool)
+        ho_start, ho_steps = np.full(b, np.nan), np.zeros(b, int)
+        ho_fallen = np.zeros(b, bool)
+        n_ticks += int(np.ceil(n_ho * wcfg.max_phase * 0.5 / env.dt))
+    else:
+        ho_on = ho_done = np.zeros(b, bool)
 
     def vtick(cs, qpos, qvel, ref):
         return tick(cs, data0.replace(qpos=qpos, qvel=qvel), ref)
@@ -850,10 +955,27 @@ def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
                 trace[key].append(np.asarray(v))  # fmt: skip
             trace["grf"].append(np.stack([_foot_forces(m, d, foot_geoms) for d in ds]))
         taken_t |= at_t | ((fallen | ~ok) & ~taken_t)
-        if taken.all() and taken_t.all():
+        if handover is not None:  # the ALIP walking controller after the end apex
+            new = taken & ~ho_on & ~fallen & ok & (count == 1)
+            if new.any():
+                w0 = w_init(qpos, qvel, jnp.asarray(st, jnp.int32),
+                            jnp.asarray(np.asarray(T[:, 1], np.float32)))  # fmt: skip
+                ws = w0 if ws is None else _masked(jnp.asarray(new), w0, ws)
+                ho_start[new] = t * env.dt
+                ho_on |= new
+            ho_done |= taken & ~ho_on  # fell or never stepped: nothing to hand over
+            if (ho_on & ~ho_done).any():
+                wctrl, ws = w_tick(ws, qpos, qvel, v_cmd)
+                ctrl = np.where(ho_on[:, None], np.asarray(wctrl, float), ctrl)
+                ho_steps = np.asarray(ws.step_count)
+                ho_fallen |= ho_on & ~ho_done & (fallen | ~ok)
+                ho_done |= ho_on & ((ho_steps >= n_ho) | fallen | ~ok |
+                                    (t * env.dt - ho_start > n_ho * wcfg.max_phase * 0.5))  # fmt: skip
+        if taken.all() and taken_t.all() and (handover is None or ho_done.all()):
             break
         for i, d in enumerate(ds):
-            if fallen[i] or not ok[i] or (taken[i] and taken_t[i]):
+            busy = handover is not None and ho_on[i] and not ho_done[i]
+            if fallen[i] or not ok[i] or (taken[i] and taken_t[i] and not busy):
                 continue
             d.ctrl[:] = np.clip(ctrl[i], lo, hi)
             mujoco.mj_step(m, d, nstep=env.substeps)
@@ -866,6 +988,10 @@ def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
             progress(t, n_ticks)
     out = {key: rec[key] for key in _REC}
     out.update({f"t_{key}": rec_t[key] for key in _REC})
+    if handover is not None:
+        ho_fallen |= ho_on & (fallen | ~ok)
+        out.update(ho_steps=np.where(ho_on, ho_steps, 0), ho_fallen=ho_fallen,
+                   ho_time=np.where(ho_on, (t * env.dt) - ho_start, 0.0))  # fmt: skip
     if log:
         out.update({f"log_{key}": np.moveaxis(np.asarray(v), 0, 1) for key, v in trace.items()})
     for key in ("fallen", "ok"):
@@ -873,6 +999,15 @@ def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log) -> dict:
     for key in ("step_count", "stance"):
         out[key], out[f"t_{key}"] = out[key].astype(int), out[f"t_{key}"].astype(int)
     return out
+
+
+def _masked(mask, a, b):
+    """Per-robot select of two batched pytrees (leading axis: robots)."""
+    import jax
+    import jax.numpy as jnp
+
+    return jax.tree.map(lambda x, y: jnp.where(mask.reshape((-1,) + (1,) * (x.ndim - 1)), x, y),
+                        a, b)  # fmt: skip
 
 
 def _foot_forces(m: mujoco.MjModel, d: mujoco.MjData, feet) -> np.ndarray:
