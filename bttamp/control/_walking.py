@@ -158,7 +158,12 @@ class WalkingConfig:
     # 4.5 s (footstep 29 cm off). C plant, PD 1.0 m/s, seeds 0/1, 10 s: step-mean |v_y| max
     # 0.40 / 0.45 m/s and footsteps 1.1-1.2 / 4.7-5.3 cm median / max with 0.5; 0.00 m/s and
     # 1.1 / 1.2 cm with 0 (mean speed 1.033 / 1.030 against 1.031 / 1.029); with no integral
-    # at all (speed_integral_gain 0) 1.121 m/s: the sagittal part is needed.
+    # at all (speed_integral_gain 0) 1.121 m/s: the sagittal part is needed. With 0, C plant,
+    # 0 / 0.5 / 1.0 / 1.5 m/s x 8 seeds (0.01 rad noise, 1 m/s^2 ramp), 20 s: 32 / 32 walked,
+    # speed error after 3 s +0.0004..+0.0007 / +0.007..+0.008 / +0.012..+0.013 / +0.010 m/s,
+    # footsteps median 0.39 / 0.74 / 1.12 / 2.15 cm (max 0.40 / 0.81 / 1.26 / 2.42), peak-to-
+    # valley 0.056 / 0.082 / 0.097 / 0.139 m/s, step-mean |v_y| <= 0.012 m/s (no drift);
+    # results/walk_start/s6_cplant_pd_20s.json, 255 CPU s.
     speed_integral_lateral_gain: float | None = 0.0
     ik_damping: float = 1e-6  # Tikhonov term of the output-to-joint map
     rigid_outputs: bool = True  # leg outputs on the motor side (springs relaxed)
