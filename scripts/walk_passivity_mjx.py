@@ -26,6 +26,16 @@ error +0.0003 / +0.0028 / +0.0038 / +0.0040 / +0.0052 m/s, footsteps 0.03/0.07, 
 0.42/0.56, 1.11/1.46, 2.36/3.88 cm (median/max), peak-to-valley 0.119 / 0.092 / 0.102 / 0.127 /
 0.141 m/s (results/walk_passivity/s5_mjx_60s.json).
 
+Noisy starts (session 6): ``--init-noise 0.01 --accel 1`` is walk_sweep's start (CassieEnv's
+joint noise for env seed ``1000 --seed + b``, ramp at 1 m/s^2); ``--robot-seeds`` picks seeds.
+CPU here, 8 s: PD 1.0 m/s seed 1 (fell at 4.55 s in the session-5 sweep) fell at 4.545 s again
+with the session-5 defaults (footstep 29 cm off at 4.40 s, after a lateral weave of +-0.3 m) and
+walked with ``speed_integral_lateral_gain=0`` (the default since: footsteps 1.18 / 1.27 cm
+median / max, speed error +0.038 m/s over 3-8 s, peak-to-valley 0.096 m/s); passivity 2.0 m/s
+seed 3 (fell at 4.19 s in the sweep) walked 8 s here (footsteps 2.5 / 3.8 cm, +0.060 m/s): the
+same start in a batch of 8 with both laws' controllers (the sweep) and alone part ways in
+float32, so that fall is the 2 m/s gait's sensitivity, not a start that always fails.
+
 On a GPU: ``scripts/gpu_run.sh python3 scripts/walk_passivity_mjx.py --speeds 0.5 1.0 1.5 2.0
 --seconds 60 --out walk_passivity/s4_60s.json`` (writes under ``$OUT`` when it is set; batch-1
 MJX Cassie steps at ~820/s on an H100, benchmarks/RESULTS.md, so 60 s is ~150 s of physics
