@@ -63,6 +63,25 @@ trial: ~7500 steps for the 150 merged, 16000 for BNC, ~4000 for RJ45), is ~1.7e4
 this CPU is ~20x the C-MuJoCo host plant (~3.1 CPU s per trial, 780 CPU s); the GPU run is
 ``configs/insertion_mjx_gpu.yaml``.
 
+Session 6 (CPU here, 2 cores at load 4-10, niced). RJ45 re-measured with issue 11's catch
+shoulder (``results/insertion_mjx/s6_rj45_seed0``, ``host_categories=[rj45] host_phases=true``;
+its rows now in ``benchmarks/insertion_mjx_seed0``): the JAX policy on C MuJoCo and the host
+phases 50/50 inserted and removed, agreement 50/50, every final phase as before; 9 JAX-policy
+and 5 host-phase trials end Embed 0.01 s later, trial 48 searches 3.23 s (was 2.94); mean
+search 3.13 / 3.13 s, lock 5.14 / 5.23 s (94 + 17 CPU s). D-Sub, IEC, BNC, HDMI trials 0-2
+re-run on both host plants: bit-identical outcomes and times. The session-5 CPU MJX RJ45
+rollout (``s5_cpu_5each_rj45``, run after the change) agrees 5/5 with the new rows. BNC on MJX
+(``s6_cpu_bnc5``: ``mjx_categories=[bnc] mjx_trials=5 t_max=35``, one rollout of 5): compile
+177 s wall, rollout 2195 s wall / 868 CPU s to 32.53 s simulated (10.7 CPU ms per trial and
+physics step), 964 CPU s for the MJX part; 4/5 agree with the host: trials 0 and 4 with the
+same phase times to 0.01 s, 2 searches 8.88 s (host 8.67), 1 5.31 s (host 3.52: another
+relocating pass), all four locked, unlocked, removed; trial 3 (the long spiral search: host
+26.51 s) finds the port at 24.58 s on MJX but fails in Embed, its trial ending at 32.53 s
+(7.95 s in Embed, ``embed_timeout`` 6 s, up to 3 Embed + Deconflict attempts; host: embedded
+in 1.3 s) - not diagnosed (the outcome keeps no contact trace; a batch-1 MJX rerun costs ~20
+min here). ``table_5_4.csv`` there: MJX BNC 100 % to Search,
+80 % from Embed on these 5.
+
 Measured (session 4, CPU here, 2 cores at load 20-31, niced; seed 0, the default config, host
 plants split over processes with ``host_categories`` and merged with ``cached_only`` +
 ``import_dirs``: ``results/insertion_mjx/s4_edge_seed0``): the JAX policy on the C-MuJoCo bench
@@ -125,7 +144,17 @@ class Config(ExperimentConfig):
     mjx_chunk: int = 100  # control periods per call of the jitted chunk function (1: no scan)
     mjx_parallel_compile: bool = True  # compile every category's rollout at once (threads)
     mjx_merge: bool = True  # categories of one MJX structure in one rollout (one compile)
+    mjx_parallel_rollout: bool = False  # every rollout in its own thread, all at once
     mjx_deadline_s: float | None = None  # wall s after the MJX start: rollouts stop (rows kept)
+    # MJX-only solver settings (insertion_jax_plant.MjxSolver; the host keeps MuJoCo's 100, 50,
+    # 1e-8, 0.01, all contacts): see the docstring's "MJX step cost"
+    mjx_iterations: int = 20  # solver iterations at most
+    mjx_ls_iterations: int = 8  # line-search iterations (vmap: all of them, every iteration)
+    mjx_tolerance: float = 1e-8  # solver tolerance
+    mjx_ls_tolerance: float = 0.01  # line-search tolerance
+    # deepest contacts kept per step and trial, per category (a merged rollout: the largest of
+    # its categories'; missing or -1: all candidate pairs', D-Sub 180, BNC 360, RJ45 264)
+    mjx_max_contacts: dict[str, int] = {"dsub": 24, "iec": 24, "hdmi": 24, "bnc": 64, "rj45": 32}
     t_max: float = 60.0  # s simulated: longest trial of a rollout (host and MJX)
     import_dirs: list[str] = []  # run folders whose <plant>_trials.jsonl merge in (e.g. a GPU run)
     cached_only: bool = False  # run nothing: tables from the trials found in import_dirs
@@ -239,7 +268,7 @@ def progress_summary(cfg) -> dict:
     return out
 
 
-def _resumable(cfg, out, plant, trials, fn, start=None) -> None:
+def _resumable(cfg, out, plant, trials, fn, start=None, finish=None) -> None:
     """Runs ``fn(todo, emit)`` for every group of trials (``_groups``) not yet in
     ``<run>/<plant>_trials.jsonl`` or in the same file of a folder of ``cfg.import_dirs`` (one
     JSON line per finished trial, so a stopped run resumes where it stopped, and runs of one
@@ -247,7 +276,8 @@ def _resumable(cfg, out, plant, trials, fn, start=None) -> None:
     under ``trial[plant]``. ``fn`` calls ``emit(trial, outcome)`` as each trial ends (its line
     is written then: a batched rollout cut short keeps the trials it finished); a trial it
     never emits stays without an outcome. ``start(todos)``, if given, first gets the list of
-    the non-empty ``todo`` lists (e.g. to compile the batched rollouts at once)."""
+    the non-empty ``todo`` lists (e.g. to compile the batched rollouts at once); ``finish()``,
+    if given, runs after the last ``fn`` (e.g. waits for rollouts ``fn`` left running)."""
     import pathlib
 
     path = out.path / f"{plant}_trials.jsonl"
@@ -278,9 +308,12 @@ def _resumable(cfg, out, plant, trials, fn, start=None) -> None:
                  for g in groups]  # fmt: skip
         if start is not None:
             start([td for td in todos if td])
-        for group, todo in zip(groups, todos, strict=True):
+        for todo in todos:
             if todo:
                 fn(todo, emit)
+        if finish is not None:
+            finish()
+        for group in groups:
             for t in group:
                 key = (t["category"], t["index"])
                 if key in done:
@@ -532,7 +565,15 @@ def _run_mjx(cfg, out, policy, phase, trials, MjxBatch) -> dict:
     trial's line is written in the chunk it ends, each chunk's progress goes to
     ``mjx_progress.jsonl`` (rollout, chunk, trials ended, simulated s, wall s) and stdout.
     Returns the timing metrics (wall s: build, compile, rollout per category; chunks)."""
+    import threading
     from concurrent.futures import ThreadPoolExecutor
+
+    from bttamp.manipulation.skills.insertion_jax_plant import MjxSolver
+
+    def solver(group):
+        ks = [cfg.mjx_max_contacts.get(t["category"], -1) for t in group]
+        return MjxSolver(cfg.mjx_iterations, cfg.mjx_ls_iterations, cfg.mjx_tolerance,
+                         cfg.mjx_ls_tolerance, -1 if min(ks) <= 0 else max(ks))  # fmt: skip
 
     w0, c0, timing, futures = time.perf_counter(), time.process_time(), {}, {}
     prog = (out.path / "mjx_progress.jsonl").open("a")
@@ -541,12 +582,13 @@ def _run_mjx(cfg, out, policy, phase, trials, MjxBatch) -> dict:
         cat = _name(group)
         c1 = time.perf_counter()
         batch = MjxBatch(policy, [t["g"] for t in group], [t["err"] for t in group], phase,
-                         chunk=cfg.mjx_chunk)  # fmt: skip
+                         chunk=cfg.mjx_chunk, solver=solver(group))  # fmt: skip
         timing[f"mjx_build_s/{cat}"] = time.perf_counter() - c1
         c1 = time.perf_counter()
         batch.compile(cfg.t_max)
         timing[f"mjx_compile_s/{cat}"] = time.perf_counter() - c1
-        print(f"mjx {cat}: {len(group)} trials, build {timing[f'mjx_build_s/{cat}']:.1f} s, "
+        timing[f"mjx_settings/{cat}"] = str(tuple(batch.solver))
+        print(f"mjx {cat}: {len(group)} trials, {batch.solver}, build {timing[f'mjx_build_s/{cat}']:.1f} s, "
               f"compile {timing[f'mjx_compile_s/{cat}']:.1f} s wall (at "
               f"{time.perf_counter() - w0:.1f} s)", flush=True)  # fmt: skip
         return batch
@@ -558,7 +600,25 @@ def _run_mjx(cfg, out, policy, phase, trials, MjxBatch) -> dict:
             for td in todos:
                 futures[_name(td)] = ex.submit(build, td)
 
+    lock, rolling = threading.Lock(), []
+    pool = ThreadPoolExecutor(max(1, len(cfg.categories)))
+
     def mjx(group, emit):
+        if cfg.mjx_parallel_rollout:  # each rollout's Python loop in its own thread
+
+            def emit_locked(t, o):
+                with lock:
+                    emit(t, o)
+
+            rolling.append(pool.submit(rollout, group, emit_locked))
+        else:
+            rollout(group, emit)
+
+    def finish():
+        for fut in rolling:
+            fut.result()
+
+    def rollout(group, emit):
         cat = _name(group)
         batch = futures[cat].result() if cat in futures else build(group)
         left = (
@@ -569,8 +629,9 @@ def _run_mjx(cfg, out, policy, phase, trials, MjxBatch) -> dict:
             return
 
         def on_chunk(p):
-            prog.write(json.dumps({"rollout": cat, **p}) + "\n")
-            prog.flush()
+            with lock:
+                prog.write(json.dumps({"rollout": cat, **p}) + "\n")
+                prog.flush()
             print(f"mjx {cat} chunk {p['chunk']}: {p['ended']}/{len(group)} ended, t "
                   f"{p['t_sim']:.2f} s simulated, {p['wall_s']:.2f} s wall ({p['total_s']:.1f} s)",
                   flush=True)  # fmt: skip
@@ -588,9 +649,10 @@ def _run_mjx(cfg, out, policy, phase, trials, MjxBatch) -> dict:
               flush=True)  # fmt: skip
 
     try:
-        _resumable(cfg, out, "mjx", trials, mjx, start)
+        _resumable(cfg, out, "mjx", trials, mjx, start, finish)
     finally:
         ex.shutdown(wait=False, cancel_futures=True)
+        pool.shutdown(wait=False, cancel_futures=True)
         prog.close()
     timing["mjx_wall_s"] = time.perf_counter() - w0
     timing["mjx_cpu_s"] = time.process_time() - c0
