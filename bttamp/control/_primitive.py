@@ -13,7 +13,9 @@ in domain 0, the other leg in domain 1):
 2. **Desired outputs** (:func:`reference_at`): a cubic Hermite curve in the domain time
    through every stage point's (y, dy/dt) - C1 in time, as FROST's Bezier fits of a
    primitive are - so y_d(t), dy_d/dt(t), d2y_d/dt2(t) inside each domain; outside [0, T_j]
-   the end value is held at zero rate. The primitive's joint torques u_TO(t) are interpolated
+   the end value is held at zero rate. With ``swing_path="direct"`` (the default) the swing
+   leg's five outputs skip the stage points between the domain's first and last
+   (:func:`swing_direct`). The primitive's joint torques u_TO(t) are interpolated
    linearly between stage points (the collocation's piecewise-linear control).
 3. **Domain switch** at the actual touch-down: the swing foot in contact
    (:func:`bttamp.control.foot_in_contact`) after ``touchdown_phase`` T_0, or ``max_phase``
@@ -87,7 +89,8 @@ class PrimitiveConfig:
     """Primitive-tracking controller parameters (SI units; gains in eq. 3.8 order, on the 9
     controlled joints: stance hip roll, yaw, pitch, knee, swing hip roll, yaw, pitch, knee,
     foot; N m/rad and N m s/rad). Defaults: the measured best on the 28-primitive sample
-    (``bttamp.trajopt._tracking`` docstring)."""
+    (session 5) and, for ``swing_path``, on a stratified 60 of the session-5 library and the
+    whole library (session 6; ``bttamp.trajopt._tracking`` docstring)."""
 
     # WalkingConfig's gains but the swing foot pitch's (80, 1.6): the walking controller holds
     # that output at 0, a primitive swings it by 0.4 rad; at 80 the foot overshot by 0.1-0.2
@@ -119,9 +122,15 @@ class PrimitiveConfig:
     ankle_pos_gain: float = 0.0
     # the swing leg's desired outputs (slots 4-8): "primitive" (every stage point) or "direct"
     # (one Hermite segment per domain from its first knot to its last, ``swing_direct``: the
-    # primitive's lift-off / apex and landing states, not its path between them; many
-    # feasible-stop primitives kick the swing foot 0.3-0.8 m high mid-step)
-    swing_path: Literal["primitive", "direct"] = "primitive"
+    # primitive's apex and landing states with their rates, not its path between them). Half
+    # of the session-5 library's feasible-stop primitives swing the foot 0.3-0.77 m high
+    # mid-step (stage points; median 0.29 m from a 0.13 m apex); tracking that kick slid the
+    # stance foot up to 10 cm and put 157 of the 201 landings > 5 cm off. "direct" (session 6,
+    # C plant, whole library): 163 of 592 tracked against 139, 15 falls against 45
+    # (``bttamp.trajopt._tracking`` docstring). The direct path is not re-checked for
+    # self-collision (eq. 3.6-3.7); the plant's leg geoms collide, so a shortcut through the
+    # stance leg acts as a trip there (leg-leg contacts not counted yet).
+    swing_path: Literal["primitive", "direct"] = "direct"
     swing_start_rate: float = 1.0  # "direct": scale of the first knot's swing-output rates
     # "direct": extra swing-leg shortening mid-swing in domain 0 (sin^2 bump, m)
     swing_clearance: float = 0.0
@@ -261,7 +270,8 @@ def swing_direct(ref: PrimitiveReference, domain: jax.Array, t: jax.Array, start
     """The swing-leg outputs (slots 4-8 of eq. 3.8) of ``PrimitiveConfig.swing_path =
     "direct"``: one cubic Hermite segment from the domain's first knot to its last (the
     primitive's own end values and end rates; the first knot's rate scaled by
-    ``start_rate`` in domain 0), skipping the stage points between them. Returns (y, dy, ddy), each (5,)."""
+    ``start_rate`` in domain 0), skipping the stage points between them. Returns (y, dy,
+    ddy), each (5,)."""
     tk, yk, dk = ref.t[domain], ref.y[domain][:, 4:], ref.dy[domain][:, 4:]
     ends = jnp.array([0, tk.shape[0] - 1])
     scale = jnp.where(domain == 0, start_rate, 1.0)

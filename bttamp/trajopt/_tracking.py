@@ -88,6 +88,74 @@ The MJX plant (``plant="mjx"``, the defaults, the first 2 of the 28, CPU here: 1
 mostly compile) tracks the same 2 as the C plant, end-apex errors within 4 mm and 0.02 m/s
 of the C plant's. Not done: the hand-over to the walking controller after the end apex.
 
+Session 6 (CPU here, 2 cores at load 6-9, nice 10; C plant; the session-5 library,
+``results/gait_library/full_s5_track``: 592 re-checked primitives). **Why the landings missed**
+(session-5 defaults: 139 tracked; first failed test: touch-down > 5 cm off 201, end CoM position
+188, fell 45, end CoM velocity 19): the primitives' own swing paths. Their swing foot (capsule
+centre at the stage points, domain 0) peaks 0.29 m high (median; p90 0.58, max 0.77) from a
+0.13 m apex: 289 of 592 kick it above 0.3 m, and they are the costly ones (corr. with the
+solver's sum |u|^2: 0.81; median cost 12.5e3 against 7.0e3 below 0.2 m) - IPOPT's feasible stop
+(``termination="feasible"``) leaves them unoptimised. 157 of the 201 landing misses and 43 of
+the 45 falls are such primitives; below 0.2 m 99 of 185 were tracked, above 0.3 m 11 of 289.
+Tracking the kick slides the stance foot (up to 10 cm, logged) and the robot touches down 4-13 %
+early, 10-40 cm off. Neither the stance foot slipping on the good ones (|slip| at the
+touch-down: median 9 mm, p90 2.5 cm, stratified 60) nor the reference's footstep (the target is
+the primitive's own landing capsule centre) is the cause. ``swing_path="direct"`` (one Hermite
+segment per domain between the primitive's end knots, its rates there kept) drops the kick.
+
+Variants on a stratified 60 (proportional to the session-5 reasons, seed 0; 63-77 CPU s each
+incl. compile); first failed test (TD touch-down, POS/VEL end CoM, FELL):
+
+  ========================================  =======  ===========================  ===========
+  variant (PrimitiveConfig)                 tracked  TD / POS / VEL / FELL        cell test
+  ========================================  =======  ===========================  ===========
+  session-5 defaults                        14       20 / 19 / 2 / 5              9
+  swing_path "direct" (**new default**)     **15**   16 / 25 / 4 / 0              10
+  direct, start rate 0 (swing_start_rate)   6        41 / 9 / 1 / 3               1
+  direct + 3 cm mid-swing clearance         15       24 / 18 / 2 / 1              10
+  direct + liftoff 0.08 (0.05)              15       16 / 26 / 3 / 0              11
+  direct + liftoff_phase 0.25 (0.4)         13       16 / 26 / 5 / 0              12
+  direct + ankle gain 500, limit 50 N m     0        34 / 14 / 1 / 11             -
+  direct + ankle_pos_gain 1500 N m/m        5        32 / 14 / 3 / 6              -
+  direct + place_gain (0, 0.3 s), ramp 0    0        44 / 16 / 0 / 0              -
+  direct + place_gain (0, 0.25 s) from 0.7  14       35 / 8 / 3 / 0               6
+  direct + place_gain (0.15, 0.25 s) 0.7    15       36 / 7 / 2 / 0               -
+  ========================================  =======  ===========================  ===========
+
+With "direct" the end-apex errors shrink (medians over 60, |pos| x 0.078 -> 0.026 m, vel x
+0.102 -> 0.072 m/s) and nothing falls; what is left is lateral: 37 of 60 end > 0.02 m off
+sideways (bias -0.021 m, -0.093 m/s). That is the lateral LIP diverging from the touch-down
+state over T1: e(T1) = e0 cosh(w T1) + (de0 / w) sinh(w T1) with the touch-down errors (CoM y
+-0.011 m, vy -0.03 m/s; w = 3.3 /s, T1 0.31 s) gives -0.028 m and -0.089 m/s against the
+measured -0.029 / -0.093. A late footstep correction (``place_gain``, the CoM velocity error
+from 70 % of T0) fixes the end state (POS 25 -> 7-8) but moves the landing past 5 cm (TD 16 ->
+35-36): with a world-frame foot tolerance of 5 cm the two tests trade, the count stays 14-15.
+The touch-down state itself is ahead (CoM +2.3 cm, +0.064 m/s at 3 % early contact; landing
++3.5 / -1.8 cm in x / y); stiffer stance-ankle feedback tips the capsule foot (falls).
+
+**Whole library, "direct"** (C plant, one batch, 165 CPU s): **163 of 592 tracked** (139 with
+the session-5 defaults; 115 in both, 24 only then, 48 only now); first failed test: touch-down
+off 164, end CoM position 219, velocity 31, fell 15. Tracked by the swing peak of the primitive:
+< 0.2 m 116 of 185, 0.2-0.3 m 28 / 118, 0.3-0.4 m 16 / 104, > 0.4 m 3 / 185. Medians: foot
+0.038 m, |pos| 0.030 / 0.025 m, |vel| 0.074 / 0.095 m/s.
+
+**Thresholds** against what the synthesizer needs. ``foot_tol`` 0.05 m: half the smallest gap
+between step classes (widths -0.05 / 0.25 / 0.35 m, lengths 0.15 m apart): a landing within it
+is nearer its own (l, w) class than any other; kept (world frame; the stance foot slips ~1 cm on
+the tracked ones, so a stance-foot-relative test would count the same). ``pos_tol`` /
+``vel_tol`` (one cell width about the primitive's own end apex) are not the table's semantics:
+the entry feasible[cs, cl, f, ns, nl, l, w] asserts that the step ends in the cells (ns, nl).
+In the sagittal axis that is stricter (the keyframe is the cell centre: +-0.02 m, +-0.05 m/s,
+half the widths, and the primitive's own full-model end apex sits off it, up to 0.06 m/s: 75 of
+592 are outside ns even before tracking), in the lateral axis looser (the outer lateral cells
+are unbounded; the primitives' end states lie deep inside, coordinate margin 0.24-0.5 at
+p10-p90). ``TrackConfig(end_test="cell")`` is that test (``end_cells``; ``gait_library``
+reports both counts): session-5 defaults 99 of 592, "direct" 110 (73 pass both tests, 130 end
+in their cells at all).
+``end_test`` stays "margin" by default until the lead decides; a cell test wants the end
+keyframe, not the primitive's own full-model end, as the thing the solver hits (the
+rigid-to-full mapping moves the end velocity by 0.028 m/s median).
+
 The module needs numpy, mujoco, jax and ``bttamp.control`` / ``bttamp.sim`` only (no casadi),
 so the MJX stage runs on a GPU node whose wheels have no casadi: ``tracking_inputs`` (host,
 C MuJoCo) writes a small npz and ``track_primitives`` (MJX, vmapped over primitives) reads
@@ -889,7 +957,8 @@ def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log, handover=None) -> d
         ho_on, ho_done = np.zeros(b, bool), np.zeros(b, bool)
         ho_start, ho_steps = np.full(b, np.nan), np.zeros(b, int)
         ho_fallen = np.zeros(b, bool)
-        n_ticks += int(np.ceil(n_ho * wcfg.max_phase * 0.5 / env.dt))
+        ho_limit = n_ho * wcfg.max_phase * 0.5  # s: each step at most max_phase x 0.5 s
+        n_ticks += int(np.ceil(ho_limit / env.dt))
     else:
         ho_on = ho_done = np.zeros(b, bool)
 
@@ -969,8 +1038,8 @@ def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log, handover=None) -> d
                 ctrl = np.where(ho_on[:, None], np.asarray(wctrl, float), ctrl)
                 ho_steps = np.asarray(ws.step_count)
                 ho_fallen |= ho_on & ~ho_done & (fallen | ~ok)
-                ho_done |= ho_on & ((ho_steps >= n_ho) | fallen | ~ok |
-                                    (t * env.dt - ho_start > n_ho * wcfg.max_phase * 0.5))  # fmt: skip
+                late = t * env.dt - ho_start > ho_limit
+                ho_done |= ho_on & ((ho_steps >= n_ho) | fallen | ~ok | late)
         if taken.all() and taken_t.all() and (handover is None or ho_done.all()):
             break
         for i, d in enumerate(ds):

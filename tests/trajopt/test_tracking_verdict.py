@@ -56,7 +56,8 @@ def test_cell_end_test_is_table_cell_membership():
               "index": index}  # fmt: skip
     end = {"fallen": np.zeros(k, bool), "ok": np.ones(k, bool), "step_count": np.ones(k, int),
            "stance": 1 - index[:, 2], "td_pos": land, "stance_foot": land,
-           "com": land + np.c_[pos, np.full(k, 0.86)], "com_vel": np.c_[vel, np.zeros(k)]}  # fmt: skip
+           "com": land + np.c_[pos, np.full(k, 0.86)],
+           "com_vel": np.c_[vel, np.zeros(k)]}  # fmt: skip
     cs, cl = end_cells(end, inputs, parts)
     assert cs.tolist() == index[:, 3].tolist() and cl.tolist() == index[:, 4].tolist()
     end["com"][1, 0] += spec.sag_pos_margin
