@@ -23,6 +23,14 @@ mjx_chunk: 100          # control periods (5 physics steps each) per call of the
 mjx_parallel_compile: true  # compile all rollouts at once (threads); each rolls out when compiled
 mjx_merge: true         # categories of one MJX structure (D-Sub, IEC, HDMI) in one rollout
 mjx_deadline_s: null    # wall s after the MJX start when rollouts stop (rows of ended trials kept)
+mjx_parallel_rollout: false  # true: every rollout at once, each in its own thread
+# MJX-only solver settings (the host keeps MuJoCo's 100 / 50 / 1e-8 / 0.01, all contacts);
+# measured in insertion_mjx's docstring ("MJX step cost", benchmarks/insertion_mjx_solver.py)
+mjx_iterations: 20      # solver iterations at most (MJX needs 0-4 here)
+mjx_ls_iterations: 8    # line-search iterations (under vmap every one runs, every iteration)
+mjx_tolerance: 1.0e-8
+mjx_ls_tolerance: 0.01
+mjx_max_contacts: {dsub: 24, iec: 24, hdmi: 24, bnc: 64, rj45: 32}  # deepest kept (of 180/264/360)
 t_max: 60.0             # s simulated, longest trial
 host_trials: null       # per category on the host plants (null: all)
 host_categories: []     # host plants run only these ([]: all; the sampler always draws all)

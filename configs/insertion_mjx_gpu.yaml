@@ -45,5 +45,13 @@ mjx_chunk: 100           # control periods (10 ms each: 1 s simulated) per call 
 mjx_parallel_compile: true
 mjx_merge: true          # D-Sub, IEC, HDMI benches share one MJX structure: one rollout of 150, one compile
 mjx_deadline_s: 400      # wall s after the MJX start: rollouts stop there, finished trials' rows kept
+mjx_parallel_rollout: false  # true: every rollout at once, each in its own thread
+# MJX-only solver settings (the host keeps MuJoCo's 100 / 50 / 1e-8 / 0.01, all contacts);
+# measured in insertion_mjx's docstring ("MJX step cost", benchmarks/insertion_mjx_solver.py)
+mjx_iterations: 20      # solver iterations at most (MJX needs 0-4 here)
+mjx_ls_iterations: 8    # line-search iterations (under vmap every one runs, every iteration)
+mjx_tolerance: 1.0e-8
+mjx_ls_tolerance: 0.01
+mjx_max_contacts: {dsub: 24, iec: 24, hdmi: 24, bnc: 64, rj45: 32}  # deepest kept (of 180/264/360)
 t_max: 40.0             # s simulated (see above)
 import_dirs: [benchmarks/insertion_mjx_seed0]

@@ -82,6 +82,33 @@ in 1.3 s) - not diagnosed (the outcome keeps no contact trace; a batch-1 MJX rer
 min here). ``table_5_4.csv`` there: MJX BNC 100 % to Search,
 80 % from Embed on these 5.
 
+MJX step cost (session 6, ``benchmarks/insertion_mjx_solver.py``: host C-MuJoCo states of the
+first trials every 0.5 s, Meet to Unplug, rolled 30 physics steps as one vmapped MJX batch;
+CPU here, 2 cores at load 8-11, niced). The solver is not what runs long: MJX needs 0-4
+iterations per step (batch max 3-4; C MuJoCo 0-2.5 on the same states), every category. What
+costs is (a) the constraint rows: MJX computes every candidate geom pair's contacts each step
+(D-Sub/IEC/HDMI 180, RJ45 264, BNC 360, elliptic: x3 rows) where at most 12 / 16 / 45 are ever
+penetrating (``ncon_max``), and (b) the line search: a ``lax.scan`` of ``ls_iterations`` (50)
+whose ``lax.cond`` is a select under ``vmap``, so every solver iteration pays all 50. D-Sub,
+batch 37, CPU ms per batched step: MuJoCo's settings 376; 24 contacts (``mjx_max_contacts``)
+38; + 6 line-search iterations 17 (batch 6: 21.4 -> 13.8 with 8 line-search iterations, same
+states and contacts as the host's to 0.1 mm / 0.1 N after 30 steps). 4 line-search iterations
+move the F/T by up to 8 N after 30 steps (6: 0.6 N, 50: 0.1 N): the default is 8. Pyramidal
+cones would be 3x cheaper again but move the F/T by 3.5 N in Embed (not used). Defaults
+(``mjx_*`` keys; the host keeps MuJoCo's): 20 iterations at most, 8 line-search iterations,
+tolerances MuJoCo's, contacts D-Sub/IEC/HDMI 24, RJ45 32, BNC 64 (2x the most seen). The
+policy step with the tick costs 5.1 CPU ms per batched call (batch 6), without it 1.3: the tick
+(every 5th step) is ~4 % of a period at MuJoCo's settings. On the GPU a step is bound by the
+number of sequential kernels, not by flops: counted as jaxpr equations executed per step (scan
+and while bodies times their trips), MuJoCo's settings cost 12.0k + 42.4k per solver iteration
+(D-Sub), the MJX-only settings 11.0k + 7.4k (BNC 12.1k + 7.6k, RJ45 12.5k + 7.3k), the tick 22-32k
+per call; with ~3.5 iterations (the batch max) the step falls from ~167k to ~43k equations (tick
+included), which on the session-6 H100 run (174 ms per step in Search, 1.04 us per equation)
+projects ~45 ms per step: the 150 merged trials (slowest 22 s, 11k steps) ~500 s, BNC (33 s,
+16.5k steps) ~780 s, RJ45 ~280 s; ``mjx_parallel_rollout`` rolls them out at once (the host
+launches of one overlap the others' on the GPU). The 5-minute target needs ~10x fewer
+sequential kernels again (the rest of ``mjx.step`` alone is ~11k equations per step).
+
 Measured (session 4, CPU here, 2 cores at load 20-31, niced; seed 0, the default config, host
 plants split over processes with ``host_categories`` and merged with ``cached_only`` +
 ``import_dirs``: ``results/insertion_mjx/s4_edge_seed0``): the JAX policy on the C-MuJoCo bench

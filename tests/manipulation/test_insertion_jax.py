@@ -464,3 +464,36 @@ def test_mjx_batch_loop_freezes_ended_trials_reports_each_in_its_chunk():
     d1, _ = b._exe(b.mxb, b.d0, b.st0, jnp.float32(0.25))  # one chunk: trial 0 ends in period 2
     np.testing.assert_array_equal(np.asarray(d1), [2, 4, 4])  # then its physics is frozen too
     assert len(progress) == len(chunks) == 7 and progress[-1]["ended"] == 3
+
+
+def test_mjx_solver_settings_leave_the_host_physics():
+    """The MJX-only settings (``MjxSolver``, ``BenchConfig.max_contacts``) touch the MJX copy
+    alone: C MuJoCo ignores the ``max_contact_points`` numeric (a plug pressed into the port
+    for 300 steps: bit-identical states, contacts and F/T), while the MJX model of the capped
+    bench computes exactly that many contacts (condim 3: three constraint rows each) where the
+    uncapped one computes every candidate pair's (D-Sub: 45 box pairs x 4); ``apply`` sets the
+    four solver options and nothing else."""
+    from mujoco import mjx
+
+    from bttamp.manipulation.skills.insertion_jax_plant import MjxSolver
+    from bttamp.manipulation.skills.insertion_world import BenchConfig, make_bench
+
+    g, err = connector_variants("dsub")[0], np.r_[1e-3, 5e-4, 0, 0, 0, 0]
+    a = make_bench(g, err, visual=False)
+    b = make_bench(g, err, BenchConfig(max_contacts=24), visual=False)
+    for bench in (a, b):
+        bench.q_ref = bench.q0 - np.r_[0, 0, 0.008, 0, 0, 0]  # press onto / into the port
+        bench.step(300)
+    assert a.data.ncon > 0
+    np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
+    np.testing.assert_array_equal(a.data.sensordata, b.data.sensordata)
+    assert a.data.ncon == b.data.ncon
+    da, db = mjx.make_data(a.model), mjx.make_data(b.model)
+    assert (da._impl.ncon, da._impl.nefc) == (180, 540)
+    assert (db._impl.ncon, db._impl.nefc) == (24, 72)
+    opt0 = {k: getattr(b.model.opt, k) for k in ("timestep", "impratio", "cone", "integrator")}
+    MjxSolver(20, 6, 1e-7, 0.02, 24).apply(b.model)
+    o = b.model.opt
+    assert (o.iterations, o.ls_iterations) == (20, 6)
+    assert (o.tolerance, o.ls_tolerance) == pytest.approx((1e-7, 0.02))
+    assert opt0 == {k: getattr(o, k) for k in opt0}
