@@ -73,7 +73,18 @@ def stud_name(location: int, k: int) -> str:
     return f"stud_{'ab'[location]}{k}"
 
 
+_NUT_NAMES: dict[int, str] = {}
+
+
 def nut_name(k: int) -> str:
+    """Body name of nut ``k``: ``nut<k>``. Cached per int ``k`` (the mechanisms call it per
+    nut and step: 716k calls in a 10 s assembly profile; 105 against 176 ns a call here);
+    any other ``k`` is formatted as before."""
+    if type(k) is int:
+        name = _NUT_NAMES.get(k)
+        if name is None:
+            name = _NUT_NAMES[k] = f"nut{k}"
+        return name
     return f"nut{k}"
 
 
