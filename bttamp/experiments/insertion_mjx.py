@@ -324,11 +324,13 @@ def _resumable(cfg, out, plant, trials, fn, start=None, finish=None) -> None:
             key = (t["category"], t["index"])
             o = {"ok": {k: bool(v) for k, v in o["ok"].items()},
                  "time": {k: float(v) for k, v in o["time"].items()},
-                 "removed": bool(o["removed"])}  # fmt: skip
+                 "removed": bool(o["removed"]),
+                 **{k: int(o[k]) for k in ("jams", "misses") if k in o}}  # fmt: skip
             f.write(json.dumps({"category": key[0], "index": key[1], "outcome": o}) + "\n")
             f.flush()
             done[key] = o
-            print(f"{plant} {key[0]} {key[1]}: {_final(o['ok'])}", flush=True)
+            print(f"{plant} {key[0]} {key[1]}: {_final(o['ok'])} (jams {o.get('jams', '-')}, "
+                  f"misses {o.get('misses', '-')})", flush=True)  # fmt: skip
 
         groups = _groups(cfg, trials, plant)
         todos = [[] if cfg.cached_only else [t for t in g if (t["category"], t["index"]) not in done]
@@ -486,7 +488,8 @@ def run(cfg: Config, out: RunDir) -> dict:
         def phases(group, emit):
             for t in group:
                 r = run_trial(t["g"], t["err"], hs, timeout=cfg.timeout, phase=phase)
-                emit(t, {"ok": r.ok, "time": r.time, "removed": r.removed})
+                emit(t, {"ok": r.ok, "time": r.time, "removed": r.removed, "jams": r.jams,
+                         "misses": r.misses})  # fmt: skip
 
         _resumable(cfg, out, "phases", trials, phases)
         metrics["host_phases_cpu_s"] = time.process_time() - c0
@@ -514,7 +517,7 @@ def tables(cfg, trials, out, metrics) -> dict:
     for p in plants:
         for ph in PHASES6:
             rows[f"{p}_{ph}_ok"], rows[f"{p}_{ph}_s"] = [], []
-        rows[f"{p}_final"] = []
+        rows[f"{p}_final"], rows[f"{p}_jams"], rows[f"{p}_misses"] = [], [], []
     for t in trials:
         for key, v in zip(("category", "variant", "dx_mm", "dy_mm", "dyaw_deg"),
                           (t["category"], t["g"].name, t["err"][0] * 1e3, t["err"][1] * 1e3,
@@ -526,6 +529,8 @@ def tables(cfg, trials, out, metrics) -> dict:
                 rows[f"{p}_{ph}_ok"].append(bool(r["ok"][ph]) if r else None)
                 rows[f"{p}_{ph}_s"].append(float(r["time"][ph]) if r else float("nan"))
             rows[f"{p}_final"].append(_final(r["ok"]) if r else "")
+            for c in ("jams", "misses"):  # rows written before session 6 lack them
+                rows[f"{p}_{c}"].append(r.get(c) if r else None)
     out.save_table("trials", rows)
 
     cols = ["category", "phase", "thesis"]

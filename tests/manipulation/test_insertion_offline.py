@@ -50,7 +50,7 @@ def folders(tmp_path):
     _write(host / "host_trials.jsonl", [(c, i, _outcome(f)) for (c, i), f in finals.items()])
     # the MJX run: dsub 1 stops in Search (differs), rj45 1 also stops in Lock but with other
     # times (agrees), dsub 2 never ended, rj45 2's line was cut mid-write (not ended either)
-    mjx = [("dsub", 0, _outcome("done", 1.5)), ("dsub", 1, _outcome("Search")),
+    mjx = [("dsub", 0, _outcome("done", 1.5)), ("dsub", 1, _outcome("Search") | {"jams": 2}),
            ("rj45", 0, _outcome("done")), ("rj45", 1, _outcome("Lock", 3.0))]  # fmt: skip
     _write(gpu / "mjx_trials.jsonl", mjx, cut='{"category": "rj45", "index": 2, "outc')
     prog = [{"rollout": "dsub", "chunk": 0, "wall_s": 2.0, "total_s": 2.0, "ended": 1, "t_sim": 1.0},
@@ -78,6 +78,9 @@ def test_offline_agreement_follows_its_definition_on_a_cut_run(folders):
     # mean cumulative time over the trials that completed the phase: dsub 0 alone (1.5 + 1)
     assert float(s["mjx_time_s"]) == pytest.approx(2.5)
     assert float(table["rj45", "Lock"]["mjx_success"]) == 0.5  # rj45 1 stopped in Lock
+    rows = {(r["category"], k % 3): r for k, r in enumerate(_csv(out.path / "trials.csv"))}
+    assert rows["dsub", 1]["mjx_jams"] == "2" and rows["dsub", 0]["mjx_jams"] == ""  # kept if there
+    assert rows["dsub", 2]["mjx_final"] == "" and rows["dsub", 2]["host_final"] == "done"
     assert m["imported/gpu/dsub/ended"] == 2 and m["imported/gpu/dsub/chunks"] == 2
     assert m["imported/gpu/dsub/t_sim"] == 2.0
 
