@@ -69,7 +69,10 @@ its rows now in ``benchmarks/insertion_mjx_seed0``): the JAX policy on C MuJoCo 
 phases 50/50 inserted and removed, agreement 50/50, every final phase as before; 9 JAX-policy
 and 5 host-phase trials end Embed 0.01 s later, trial 48 searches 3.23 s (was 2.94); mean
 search 3.13 / 3.13 s, lock 5.14 / 5.23 s (94 + 17 CPU s). D-Sub, IEC, BNC, HDMI trials 0-2
-re-run on both host plants: bit-identical outcomes and times. The session-5 CPU MJX RJ45
+re-run on both host plants: bit-identical outcomes and times. Seed 1 RJ45 likewise
+(``s6_rj45_seed1``, now in ``benchmarks/insertion_mjx_seed1``; 123 + 17 CPU s): the same
+outcomes as before (JAX policy 49/50, trial 23 loops in Search as in session 4; host phases
+50/50), 4 / 3 trials 0.01 s apart. The session-5 CPU MJX RJ45
 rollout (``s5_cpu_5each_rj45``, run after the change) agrees 5/5 with the new rows. BNC on MJX
 (``s6_cpu_bnc5``: ``mjx_categories=[bnc] mjx_trials=5 t_max=35``, one rollout of 5): compile
 177 s wall, rollout 2195 s wall / 868 CPU s to 32.53 s simulated (10.7 CPU ms per trial and

@@ -13,7 +13,8 @@ Table 5.4 against the thesis (targets: success at least the thesis' in every cat
 time no worse). Host phases, ``configs/insertion_table.yaml`` (50 trials per category, edge
 search, BNC the spiral), CPU here; seed 0 ``results/insertion_table/s3_edge40_seed0`` with its
 RJ45 row re-measured after issue 11's catch shoulder (session 6, ``s6_rj45_seed0``:
-``run_categories=[rj45]``, the same 50 trials; 16.3 CPU s); the D-Sub, IEC, BNC and HDMI
+``run_categories=[rj45]``, the same 50 trials; 16.3 CPU s; seed 1 likewise, ``s6_rj45_seed1``:
+the same values to 0.01 s); the D-Sub, IEC, BNC and HDMI
 trials re-run in session 6 are bit-identical to session 3's (the shoulder is on the RJ45 lever
 only). Mean cumulative s (median), success with its Wilson 95 % interval:
 
@@ -31,7 +32,7 @@ BNC           Search           11.0 s, 96 %        5.60 (2.96), 100 %   5.03, 10
 BNC           Embed            13.8 s, 100 %       6.96 (4.36), 100 %   6.40, 100 %
 BNC           Lock             22.4 s, 96.8 %      8.51 (5.92), 100 %   7.96, 100 %
 BNC           Unlock           22.7 s, 100 %       1.05 (1.05), 100 %   1.05, 100 %
-RJ45          Search / Lock    (not reported)      3.13 / 5.23, 100 %   2.75 / 4.78 (old catch)
+RJ45          Search / Lock    (not reported)      3.13 / 5.23, 100 %   2.75 / 4.78, 100 %
 HDMI          Search / Embed   (not reported)      2.68 / 3.90, 100 %   2.87 / 4.09, 100 %
 ============  ===============  ==================  ===================  ========================
 
