@@ -111,6 +111,15 @@ projects ~45 ms per step: the 150 merged trials (slowest 22 s, 11k steps) ~500 s
 16.5k steps) ~780 s, RJ45 ~280 s; ``mjx_parallel_rollout`` rolls them out at once (the host
 launches of one overlap the others' on the GPU). The 5-minute target needs ~10x fewer
 sequential kernels again (the rest of ``mjx.step`` alone is ~11k equations per step).
+With these settings (``results/insertion_mjx/s6_cpu_fast2``: ``configs/insertion_mjx_gpu.yaml``
+with ``mjx_trials=2 t_max=12 mjx_parallel_rollout=true mjx_chunk=50``, CPU here, load ~10) the
+first 2 trials of every category agree with the host 10/10 (all inserted and removed, same
+final phases; MJX / host search D-Sub 2.84 / 3.23, 3.67 / 3.02, IEC 2.25 / 2.25, 3.52 / 3.52,
+HDMI 1.32 / 1.32, 3.87 / 2.74, RJ45 2.94 / 2.72, 3.08 / 3.06, BNC 0.86 / 0.86, 5.31 / 3.52 s:
+the D-Sub pair as at MuJoCo's settings in session 5); rollouts in CPU s: BNC 11.9 for 5390
+steps of 2 trials (1.1 CPU ms per trial and step; MuJoCo's settings: ~10), the merged 6 trials
+to 6.19 s in 26 s wall, RJ45 in 13 s wall; the three compiles (threads, at once) 538-664 s wall,
+~240 CPU s. The whole sweep on this CPU is then ~3e3 CPU s of rollout (was ~1.7e4).
 
 Measured (session 4, CPU here, 2 cores at load 20-31, niced; seed 0, the default config, host
 plants split over processes with ``host_categories`` and merged with ``cached_only`` +
