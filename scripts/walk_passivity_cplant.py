@@ -290,6 +290,8 @@ def main():
         # Lateral weave: the step-mean lateral CoM velocity (a P2 gait has ~0 in every step).
         vyb = L["vy"][:end, b]
         vy_step = [vyb[a:c].mean() for a, c in zip(new_late[:-1], new_late[1:], strict=True)]
+        # Overshoot after the ramp: the largest step-mean v_x minus the command, whole run.
+        vx_step = [vxb[a:c].mean() for a, c in zip(new[:-1], new[1:], strict=True)]
         tstep = L["t_step"][new_late - 1, b] if new_late.size else np.array([np.nan])
         ratio = np.abs(L["raw"][:end, b]) / lim
         rows.append(
@@ -304,6 +306,7 @@ def main():
                 step_time=float(np.mean(tstep)),
                 steps=int(step[-1]) if step.size else 0,
                 ptv=float(np.median(ptv)) if ptv else None,
+                vx_step_overshoot=float(np.max(vx_step) - v) if vx_step else None,
                 vy_step_max=float(np.max(np.abs(vy_step))) if vy_step else None,
                 vy_step_rms=float(np.sqrt(np.mean(np.square(vy_step)))) if vy_step else None,
                 sat={nm: int(s) for nm, s in zip(names_m, sat[b], strict=True) if s},

@@ -69,6 +69,7 @@ from bttamp.control._walking import (
     foot_in_contact,
     make_walking_controller,
     pelvis_yaw_rate,
+    speed_integral_update,
 )
 
 __all__ = [
@@ -111,6 +112,7 @@ __all__ = [
     "lip_orbit_velocity",
     "make_walking_controller",
     "pelvis_yaw_rate",
+    "speed_integral_update",
     "measured_base_output_rates",
     "peak_to_valley",
     "passivity_torque",

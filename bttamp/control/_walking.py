@@ -165,6 +165,11 @@ class WalkingConfig:
     # valley 0.056 / 0.082 / 0.097 / 0.139 m/s, step-mean |v_y| <= 0.012 m/s (no drift);
     # results/walk_start/s6_cplant_pd_20s.json, 255 CPU s.
     speed_integral_lateral_gain: float | None = 0.0
+    # Anti-windup of that integral during a command ramp (not in the thesis): it holds while
+    # the commanded velocity changes faster than this (m/s^2, either axis; None: never), so
+    # the lag behind a ramp is not integrated into an overshoot after it
+    # (:func:`speed_integral_update`).
+    speed_integral_hold_rate: float | None = None
     ik_damping: float = 1e-6  # Tikhonov term of the output-to-joint map
     rigid_outputs: bool = True  # leg outputs on the motor side (springs relaxed)
     # Passivity qdd_r with Jdot_y qdot (output curvature). Off: measured no better (C plant,
@@ -330,6 +335,7 @@ class WalkingState(NamedTuple):
     outputs: jax.Array  # (9,) virtual-constraint outputs at the last tick (eq. 3.8)
     outputs_des: jax.Array  # (9,) their desired values
     v_int: jax.Array  # (2,) integral correction added to the commanded velocity, m/s
+    command_prev: jax.Array  # (2,) commanded velocity at the last tick, m/s (ramp hold)
 
 
 class WalkingController(NamedTuple):
@@ -380,6 +386,26 @@ def pelvis_yaw_rate(rot: jax.Array, omega_body: jax.Array) -> jax.Array:
     return (rot[0, 0] * rdot[1, 0] - rot[1, 0] * rdot[0, 0]) / (rot[0, 0] ** 2 + rot[1, 0] ** 2)
 
 
+def speed_integral_update(
+    v_int: jax.Array,
+    v_err: jax.Array,
+    gain,
+    dt: float,
+    limit: float,
+    command: jax.Array,
+    command_prev: jax.Array,
+    hold_rate: float | None = None,
+) -> jax.Array:
+    """(2,) the speed integral after one tick: ``clip(v_int + gain dt v_err, +-limit)``, held
+    (unchanged) while ``|command - command_prev| / dt > hold_rate`` on either axis (a ramp;
+    ``hold_rate`` None: never held). ``gain``: () or (2,) 1/s; velocities in m/s."""
+    new = jnp.clip(v_int + gain * dt * v_err, -limit, limit)
+    if hold_rate is None:
+        return new
+    ramping = jnp.any(jnp.abs(command - command_prev) > hold_rate * dt)
+    return jnp.where(ramping, v_int, new)
+
+
 def foot_in_contact(idx: CassieIndices, kin: CassieKinematics, height: float) -> jax.Array:
     """(2,) bool: the lowest point of each foot capsule is within ``height`` of z = 0."""
     half = 0.08  # capsule half-length of the menagerie foot, m
@@ -428,6 +454,7 @@ def make_walking_controller(
             outputs=jnp.zeros(9),
             outputs_des=jnp.zeros(9),
             v_int=jnp.zeros(2),
+            command_prev=jnp.zeros(2),
         )
 
     def period(command: WalkCommand) -> jax.Array:
@@ -454,6 +481,7 @@ def make_walking_controller(
             outputs=state.outputs,
             outputs_des=state.outputs_des,
             v_int=state.v_int,
+            command_prev=state.command_prev,
         )
 
     def alip_inputs(state, kin, command):
@@ -663,9 +691,13 @@ def make_walking_controller(
         gain = cfg.speed_integral_gain
         if cfg.speed_integral_lateral_gain is not None:
             gain = jnp.array([gain, cfg.speed_integral_lateral_gain])
-        v_int = jnp.clip(state.v_int + gain * dt * v_err, -lim, lim)
+        v_int = speed_integral_update(
+            state.v_int, v_err, gain, dt, lim, command.velocity, state.command_prev,
+            cfg.speed_integral_hold_rate,
+        )  # fmt: skip
         new = state._replace(
             v_int=v_int,
+            command_prev=command.velocity,
             time=state.time + dt,
             t_step=state.t_step + dt,
             target=target,
@@ -694,4 +726,5 @@ __all__ = [
     "make_walking_controller",
     "motor_names",
     "pelvis_yaw_rate",
+    "speed_integral_update",
 ]

@@ -72,3 +72,26 @@ def test_walking_section_step_timing_fields_and_push_demo_old_keys():
     assert PushConfig(step_timing=True, walking=dict(step_timing=True)).walking.step_timing
     with pytest.raises(ValueError, match="walking.step_timing only"):
         PushConfig(step_timing=True, walking=dict(step_timing=False))
+
+
+def test_speed_integral_update_holds_during_a_ramp():
+    """Closed forms: the clipped Euler step of the integral; held while the command moves
+    faster than the hold rate (1 m/s^2 ramp at dt 0.5 ms: 5e-4 m/s per tick)."""
+    from bttamp.control import speed_integral_update
+
+    v_int, err, dt = jnp.array([0.1, -0.2]), jnp.array([0.4, 1.0]), 5e-4
+    gain = jnp.array([0.5, 0.0])
+    flat = jnp.array([1.0, 0.0])
+    free = speed_integral_update(v_int, err, gain, dt, 0.5, flat, flat)
+    np.testing.assert_allclose(free, [0.1 + 0.5 * dt * 0.4, -0.2], rtol=1e-6)
+    np.testing.assert_allclose(
+        speed_integral_update(jnp.array([0.5, 0.0]), err, 0.5, 1.0, 0.5, flat, flat), [0.5, 0.5]
+    )  # clip at the limit
+    ramp_prev = flat - 1.0 * dt  # the command grew at 1 m/s^2 since the last tick
+    held = speed_integral_update(v_int, err, gain, dt, 0.5, flat, ramp_prev, hold_rate=0.1)
+    np.testing.assert_array_equal(held, v_int)
+    slow = speed_integral_update(v_int, err, gain, dt, 0.5, flat, ramp_prev, hold_rate=2.0)
+    np.testing.assert_allclose(slow, free)  # slower than the hold rate: integrates
+    np.testing.assert_allclose(speed_integral_update(v_int, err, gain, dt, 0.5, flat, ramp_prev),
+                               free)  # fmt: skip
+    assert WalkingConfig().speed_integral_hold_rate is None
