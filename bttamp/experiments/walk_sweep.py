@@ -23,6 +23,31 @@ although both walk those speeds 60 s from the noiseless home pose (``scripts/wal
 PD 1.0 m/s from seed 0 here walked, chunked and unchunked alike): the gaits are sensitive to
 the start. ``chunk_s`` runs the rollout in chunks of one compile and writes
 ``per_robot_partial.csv`` after each (a cut GPU run keeps its chunks).
+
+Session 6: the PD falls came from a lateral weave (step-mean v_y +-0.6 m/s, period ~3.7 s)
+that the lateral speed integral sustains after the start-up's first steps (see
+``WalkingConfig.speed_integral_lateral_gain``, 0 by default since). Measured (CPU here, 2 cores
+at load 8-11, MJX, 523 s CPU user+sys / 22 min wall with the compile; ``run=s6_cpu_20s
+'speeds=[0.0,0.5,1.0,1.5,2.0]' seeds=2 duration_s=20 chunk_s=10``, env seeds 0-9, 0.01 rad
+noise, 1 m/s^2 ramp), speed error over t > ramp + 1 s, footsteps median / max, peak-to-valley:
+
+=========  =====  ======  ==========  =================  ============
+law        speed  walked  speed err   footsteps (cm)     p-t-v (m/s)
+=========  =====  ======  ==========  =================  ============
+PD         0      2 / 2   +0.004/5    0.38 / 1.39-1.41   0.059-0.060
+PD         0.5    2 / 2   +0.018/19   0.73 / 0.89        0.078
+PD         1.0    2 / 2   +0.018      1.14 / 1.39-2.01   0.089
+PD         1.5    2 / 2   +0.013      2.23 / 2.47-2.48   0.140
+PD         2.0    0 / 2   (fell 4.00, 4.39 s; not an issue-7 target)
+passivity  0      2 / 2   +0.008/9    0.03 / 0.07-0.08   0.127
+passivity  0.5    2 / 2   +0.014/15   0.12 / 0.16-0.18   0.098-0.099
+passivity  1.0    2 / 2   +0.017/18   0.42 / 0.66-0.67   0.108
+passivity  1.5    2 / 2   +0.016      1.12-1.13 / 1.50   0.134
+passivity  2.0    1 / 2   +0.017      2.36 / 4.02        0.145 (seed 8 fell at 4.40 s)
+=========  =====  ======  ==========  =================  ============
+
+The passivity 2.0 m/s falls (session 5 seed 3 at 4.19 s, here seed 8 at 4.40 s) are not one
+start that always fails: seed 3 alone (``scripts/walk_passivity_mjx.py``) walked 8 s.
 """
 
 from __future__ import annotations
