@@ -16,7 +16,9 @@ only, ``vmap(mjx.step)`` in ``lax.scan``) and reports per phase
 | ``dF`` | largest F/T sensor difference after ``--steps`` steps, N / N m |
 
 and per setting the wall and CPU ms per batched step (the second call; ``--policy``: also the
-vmapped policy step with and without the tree tick on the same rows).
+vmapped policy step with and without the tree tick on the same rows; ``--count``: the jaxpr
+equations a step executes, ``count_eqns``, without and per solver iteration: on a GPU, where
+this batch of tiny ops is bound by kernel launches, the step cost follows them).
 
 A vmapped solver ``while_loop`` runs until the slowest row converges, and MJX's line search is a
 ``lax.scan`` of ``ls_iterations`` with a ``lax.cond`` per iteration, which under ``vmap`` (a
@@ -68,6 +70,35 @@ def parse_config(s: str) -> dict:
     return {"name": name, "iterations": int(p[0]), "ls_iterations": int(p[1]),
             "tolerance": float(p[2]), "ls_tolerance": float(p[3]),
             "cone": p[4] if len(p) > 4 else "e", "max_contacts": int(p[5]) if len(p) > 5 else -1}  # fmt: skip
+
+
+def count_eqns(jaxpr, while_trip: float, mult: float = 1.0, acc=None, scan_len: int = 1) -> dict:
+    """Equations of a jaxpr executed per call: scan bodies times their length, while bodies
+    times ``while_trip``, a ``cond`` its largest branch, a ``switch`` (> 2 branches: the tick's
+    leaf call inside its scan over the tree's events, where every leaf runs once per tick) the
+    sum of its branches once per enclosing scan, nested calls inlined: the sequential ops a
+    GPU launches (before fusion)."""
+    acc = {"eqns": 0.0} if acc is None else acc
+    for e in jaxpr.eqns:
+        name, prm = e.primitive.name, e.params
+        if name == "scan":
+            count_eqns(prm["jaxpr"].jaxpr, while_trip, mult * prm["length"], acc, prm["length"])
+        elif name == "while":
+            count_eqns(prm["body_jaxpr"].jaxpr, while_trip, mult * while_trip, acc)
+            count_eqns(prm["cond_jaxpr"].jaxpr, while_trip, mult * while_trip, acc)
+        elif name == "cond":
+            sub = [
+                count_eqns(b.jaxpr, while_trip, scan_len=scan_len)["eqns"] for b in prm["branches"]
+            ]
+            acc["eqns"] += mult * (max(sub) if len(sub) <= 2 else sum(sub) / scan_len)
+        else:
+            inner = [v for v in prm.values() if hasattr(v, "eqns") or hasattr(v, "jaxpr")]
+            if inner:
+                j = inner[0]
+                count_eqns(getattr(j, "jaxpr", j), while_trip, mult, acc, scan_len)
+            else:
+                acc["eqns"] += mult
+    return acc
 
 
 def host_states(policy, g, err, t_max, every):
@@ -145,6 +176,11 @@ def main() -> None:
         default=0.0,
         help="s: every kept state this far apart is a row (0: one per phase)",
     )
+    ap.add_argument(
+        "--count",
+        action="store_true",
+        help="also count the jaxpr equations per step (solver trips 0 and 1)",
+    )
     ap.add_argument("--policy", action="store_true", help="also time the vmapped policy step")
     ap.add_argument("--json", default="")
     args = ap.parse_args()
@@ -219,6 +255,12 @@ def main() -> None:
 
             return jax.lax.scan(body, d, None, length=args.steps)
 
+        if args.count:
+            step = jax.make_jaxpr(jax.vmap(mjx.step, in_axes=(axes, 0)))(mxb, d0).jaxpr
+            eq = [count_eqns(step, w)["eqns"] for w in (0, 1)]
+            res.setdefault("eqns", {})[c["name"]] = {"base": eq[0], "per_iteration": eq[1] - eq[0]}
+            print(json.dumps({"config": cs, "eqns_base": eq[0], "eqns_per_iteration": eq[1] - eq[0]}),
+                  flush=True)  # fmt: skip
         f = jax.jit(jax.vmap(roll, in_axes=(axes, 0)))
         w0, p0 = time.perf_counter(), time.process_time()
         exe = f.lower(mxb, d0).compile()
@@ -263,6 +305,9 @@ def main() -> None:
         b.tip, b.ft_adr, b.jids = benches[0].tip, benches[0].ft_adr, jids
         for tick in (True, False):
             f = jax.jit(jax.vmap(lambda d, s, tk=tick: policy.step(b._obs(d), s, tk)))
+            if args.count:
+                j = jax.make_jaxpr(f)(d0, st).jaxpr
+                res[f"policy_tick_{tick}_eqns"] = [count_eqns(j, w)["eqns"] for w in (1, 3)]
             w0, p0 = time.perf_counter(), time.process_time()
             exe = f.lower(d0, st).compile()
             comp = time.perf_counter() - w0, time.process_time() - p0
