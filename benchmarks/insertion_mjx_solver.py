@@ -29,6 +29,20 @@ every step ``max_niter x ls_iterations`` of them.
 elliptic, ``p`` pyramidal; defaults MuJoCo's 100, 50, 1e-8, 0.01, the bench's elliptic).
 CPU here: ``MENAGERIE_ROOT=/work/shared/menagerie nice -n 10 .venv/bin/python
 benchmarks/insertion_mjx_solver.py --category dsub --trials 2``.
+
+Measured (session 6, CPU here, 2 cores at load 6-10, nice 10; ``--category dsub --trials 3
+--every-row 0.5 --steps 30``: 37 rows, one batch, both settings in the same run):
+
+| setting | CPU ms / batched step | niter batch max | contacts (max) | dq mm | dF N |
+| --- | --- | --- | --- | --- | --- |
+| MuJoCo's (100, 50, 1e-8, 0.01, all 180 contacts) | 346 | 3 | 1.3-7.1 (12) | 0.14 | 5.5 |
+| ``insertion_mjx``'s (20, 8, 1e-8, 0.01, 24 contacts) | 24.1 | 3 | 1.3-7.1 (12) | 0.15 | 5.5 |
+
+(dq, dF: largest MJX - C difference after 30 steps, C at MuJoCo's settings; the 5.5 N is one
+Search row at either setting.) Other runs of the same rows: 24 contacts with 50 line-search
+iterations 38, with 6 17.1 (dF 0.6 N), with 4 16.5 (dF 8 N); pyramidal cones (6 rows, batch 6)
+4.9 against 13.8 elliptic, dF 3.5 N. BNC (2 trials, 32 rows) penetrating contacts at most 45,
+RJ45 (29 rows) 16; MJX solver iterations 0-3 per step in every category (C MuJoCo 0-2.5).
 """
 
 from __future__ import annotations

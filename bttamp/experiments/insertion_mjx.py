@@ -93,9 +93,9 @@ costs is (a) the constraint rows: MJX computes every candidate geom pair's conta
 (D-Sub/IEC/HDMI 180, RJ45 264, BNC 360, elliptic: x3 rows) where at most 12 / 16 / 45 are ever
 penetrating (``ncon_max``), and (b) the line search: a ``lax.scan`` of ``ls_iterations`` (50)
 whose ``lax.cond`` is a select under ``vmap``, so every solver iteration pays all 50. D-Sub,
-batch 37, CPU ms per batched step: MuJoCo's settings 376; 24 contacts (``mjx_max_contacts``)
-38; + 6 line-search iterations 17 (batch 6: 21.4 -> 13.8 with 8 line-search iterations, same
-states and contacts as the host's to 0.1 mm / 0.1 N after 30 steps). 4 line-search iterations
+batch 37, CPU ms per batched step: MuJoCo's settings 346-376; 24 contacts (``mjx_max_contacts``)
+38; + 6 line-search iterations 17; the defaults below 24.1 against 346 in the same run, the
+states as close to the host's as at MuJoCo's settings (0.15 mm, the same F/T after 30 steps). 4 line-search iterations
 move the F/T by up to 8 N after 30 steps (6: 0.6 N, 50: 0.1 N): the default is 8. Pyramidal
 cones would be 3x cheaper again but move the F/T by 3.5 N in Embed (not used). Defaults
 (``mjx_*`` keys; the host keeps MuJoCo's): 20 iterations at most, 8 line-search iterations,
