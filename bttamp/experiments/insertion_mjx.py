@@ -81,8 +81,14 @@ same phase times to 0.01 s, 2 searches 8.88 s (host 8.67), 1 5.31 s (host 3.52: 
 relocating pass), all four locked, unlocked, removed; trial 3 (the long spiral search: host
 26.51 s) finds the port at 24.58 s on MJX but fails in Embed, its trial ending at 32.53 s
 (7.95 s in Embed, ``embed_timeout`` 6 s, up to 3 Embed + Deconflict attempts; host: embedded
-in 1.3 s) - not diagnosed (the outcome keeps no contact trace; a batch-1 MJX rerun costs ~20
-min here). ``table_5_4.csv`` there: MJX BNC 100 % to Search,
+in 1.3 s). Trial 3 again alone (``s6_cpu_bnc3_fast``, trials 0-2 imported) with the MJX-only
+solver defaults (20 / 8 iterations, 64 contacts): the same outcome to 0.01 s (search 24.58 s,
+Embed failed, ended 32.53 s) with 18 Deconflicts and 2 recovered misses (rows now keep them);
+the JAX policy on the host: 13 Deconflicts, 2 misses, search 26.51 s; host phases 9 / 2, 21.12
+s. A jam-prone trial (7.5 mm off, a BNC 4 variant: the spiral meets the sleeve on the post's
+rim many times) where the plants part on the third search pass; not a solver-setting effect.
+That rollout: compile 142 s wall, 17.3 CPU s for 32.53 s simulated at batch 1 (1.06 CPU ms a
+physics step). ``table_5_4.csv`` there: MJX BNC 100 % to Search,
 80 % from Embed on these 5.
 
 MJX step cost (session 6, ``benchmarks/insertion_mjx_solver.py``: host C-MuJoCo states of the
