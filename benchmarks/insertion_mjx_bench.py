@@ -9,7 +9,9 @@ share one model structure, ``vmap`` over trials in ``lax.scan``, a jitted chunk 
 Python loop until every trial's trees ended or ``--t-max``), and the same trials one by one on the C-MuJoCo
 bench with the same jitted policy (``run_host``); it prints each trial's final phase on both
 plants, the outcome agreement and the times (``--json PATH`` writes them, with the build,
-compile and rollout wall times).
+compile and rollout wall times). MJX runs with ``insertion_mjx``'s MJX-only solver settings
+(``MjxSolver``: 20 iterations, 8 line-search iterations, the category's contact cap; session 6);
+``--mujoco-solver``: MuJoCo's, as the measurements below (sessions 3-5).
 
 Measured ``--policy``, CPU here (2 cores, load 25-36, nice 5), D-Sub, batch 2 (variants DE-9 and
 DA-15 in one rollout), ``--t-max 6``: build 19 s, compile 880 s wall (the XLA CPU compile of the
@@ -80,6 +82,9 @@ def main() -> None:
     ap.add_argument("--t-max", type=float, default=30.0, help="--policy: s simulated")
     ap.add_argument("--no-host", action="store_true", help="--policy: MJX only")
     ap.add_argument("--json", default="", help="--policy: write the results here")
+    ap.add_argument("--mujoco-solver", action="store_true",
+                    help="--policy: MuJoCo's solver settings in MJX (default: insertion_mjx's "
+                    "mjx_* keys, MjxSolver)")  # fmt: skip
     args = ap.parse_args()
     if args.policy:
         return policy_main(args)
@@ -150,7 +155,7 @@ def policy_main(args) -> None:
     r_max = max(0.6 * diagonal(t["g"]) for t in trials) + 1e-3  # as the experiment's policy
     policy = InsertionPolicy(search=SearchConfig(args.strategy), r_max=r_max)
     t0 = time.perf_counter()
-    batch = MjxBatch(policy, gs, errs)
+    batch = MjxBatch(policy, gs, errs, solver=None if args.mujoco_solver else mjx_solver(sel))
     build_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     batch.compile(args.t_max)
@@ -159,6 +164,7 @@ def policy_main(args) -> None:
     steps = int(np.max(np.asarray(st.k)))
     res = {"category": args.category, "variants": [g.name for g in gs], "batch": len(sel),
            "t_max": args.t_max, "strategy": args.strategy, "device": str(jax.devices()[0]),
+           "solver": list(batch.solver),
            "build_s": build_s, "compile_s": compile_s, "rollout_s": rollout_s, "steps": steps,
            "mjx_ms_per_step": 1e3 * rollout_s / max(steps, 1),
            "mjx_final": [_final(o) for o in outs], "mjx_removed": [o["removed"] for o in outs],
@@ -183,6 +189,16 @@ def policy_main(args) -> None:
         p = pathlib.Path(args.json)
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(json.dumps(res, indent=1))
+
+
+def mjx_solver(sel):
+    """``insertion_mjx``'s MJX-only settings (its Config defaults) for the trials ``sel``."""
+    from bttamp.experiments.insertion_mjx import Config
+    from bttamp.manipulation.skills.insertion_jax_plant import MjxSolver
+
+    c = Config()
+    k = max(c.mjx_max_contacts.get(t["category"], -1) for t in sel)
+    return MjxSolver(c.mjx_iterations, c.mjx_ls_iterations, c.mjx_tolerance, c.mjx_ls_tolerance, k)
 
 
 def table_trials(seed=0, error=0.5, angle_deg=1.0, trials=50, variants=(0, 2, 4, 6, 8)):
