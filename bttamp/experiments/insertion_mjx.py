@@ -85,8 +85,8 @@ in 1.3 s). Trial 3 again alone (``s6_cpu_bnc3_fast``, trials 0-2 imported) with 
 solver defaults (20 / 8 iterations, 64 contacts): the same outcome to 0.01 s (search 24.58 s,
 Embed failed, ended 32.53 s) with 18 Deconflicts and 2 recovered misses (rows now keep them);
 the JAX policy on the host: 13 Deconflicts, 2 misses, search 26.51 s; host phases 9 / 2, 21.12
-s. A jam-prone trial (7.5 mm off, a BNC 4 variant: the spiral meets the sleeve on the post's
-rim many times) where the plants part on the third search pass; not a solver-setting effect.
+s. A jam-prone trial (7.5 mm off, variant bnc_4: many Deconflicts on every plant) where the
+plants part late in the search; the MJX solver settings do not change it.
 That rollout: compile 142 s wall, 17.3 CPU s for 32.53 s simulated at batch 1 (1.06 CPU ms a
 physics step). ``table_5_4.csv`` there: MJX BNC 100 % to Search,
 80 % from Embed on these 5.
