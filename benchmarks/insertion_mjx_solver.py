@@ -69,6 +69,7 @@ from bttamp.bt import RUNNING  # noqa: E402
 from bttamp.manipulation.skills.insertion_contact import diagonal  # noqa: E402
 
 DEFAULT = "default=100,50,1e-8,0.01"
+STATE = ("qpos", "qvel", "act", "ctrl", "xfrc_applied", "qacc_warmstart")
 PHASES = ("Meet", "Search", "Embed", "Lock")
 
 
@@ -252,12 +253,11 @@ def main() -> None:
             mxb, axes = batch_models([mjx.put_model(m) for m in ms])
             ds = []
             for m, r in zip(ms, rows, strict=True):
-                d = mujoco.MjData(m)
-                for f in ("qpos", "qvel", "act", "ctrl", "xfrc_applied", "qacc_warmstart"):
-                    getattr(d, f)[:] = getattr(r[4], f)
-                d.time = r[4].time
-                mujoco.mj_forward(m, d)
-                ds.append(mjx.put_data(m, d))
+                # the row's state into fresh MJX data (not put_data: C MuJoCo's box-box makes
+                # up to 8 contacts per pair, MJX's 4, so a C state can hold more contacts than
+                # a capped MJX model); mjx.step derives the rest from it
+                src = {f: np.asarray(getattr(r[4], f)) for f in STATE}
+                ds.append(mjx.make_data(m).replace(time=np.float32(r[4].time), **src))
             d0 = jax.tree.map(lambda *a: jnp.stack(a), *ds)
         mxb, d0 = jax.device_put((mxb, d0), jax.devices()[0])
 
