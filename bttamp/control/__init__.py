@@ -15,6 +15,7 @@ from bttamp.control._env import (
 )
 from bttamp.control._footstep import (
     alip_desired_momentum,
+    alip_first_step_time,
     alip_footstep,
     alip_footstep_curve,
     alip_step_time,
@@ -88,6 +89,7 @@ __all__ = [
     "WalkingEnv",
     "alip_desired_momentum",
     "alip_footstep",
+    "alip_first_step_time",
     "alip_footstep_curve",
     "alip_step_time",
     "command_policy",

@@ -28,6 +28,7 @@ from bttamp.templates import (
 
 __all__ = [
     "alip_desired_momentum",
+    "alip_first_step_time",
     "alip_footstep",
     "alip_footstep_curve",
     "alip_step_time",
@@ -64,6 +65,24 @@ def alip_desired_momentum(
     # (L^x, L^y) with L^x = -m h v_y, then paired with the (x, y) axes.
     l_xy = jnp.stack([lx_orbit - mass * height * v_des[1], ly])
     return momentum_aligned(l_xy)
+
+
+def alip_first_step_time(
+    offset: jax.Array, width: float, period: float, height: float
+) -> jax.Array:
+    """() duration of the first step from standing (s) that ends on the lateral ALIP orbit.
+
+    Standing still with the CoM ``offset`` (m, > 0) to the side of the stance foot, the
+    lateral momentum grows as ``L(t) = m h w sinh(w t) offset`` (eq. 4.2 from L = 0); the
+    eq. 4.6 orbit of step width W and period T ends each step at
+    ``|L^d| = (1/2) m h W w tanh(w T / 2)``. The two meet at
+    ``t_1 = asinh(W tanh(w T / 2) / (2 offset)) / w``: a longer first step leaves more lateral
+    momentum than the orbit holds, which the next footstep must take out (a crossing step,
+    clipped at ``min_width``). Cassie's home stance (offset 0.144 m, W 0.2 m, T 0.42 s,
+    h 0.85 m) gives 0.12 s = 0.29 T.
+    """
+    w = alip_omega(height)
+    return jnp.arcsinh(width * jnp.tanh(w * period / 2) / (2 * offset)) / w
 
 
 def alip_footstep(

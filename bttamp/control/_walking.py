@@ -42,6 +42,7 @@ import mujoco
 from mujoco import mjx
 
 from bttamp.control._footstep import (
+    alip_first_step_time,
     alip_footstep,
     alip_footstep_curve,
     alip_step_time,
@@ -94,6 +95,14 @@ class WalkingConfig:
     # orbit widened to 0.37 m within 9 s); 0.2 m walked 20 s there, 0.19 m measured.
     step_width: float = 0.2
     first_step_fraction: float = 0.5  # the first step (from standing) lasts this many T
+    # Not in the thesis: the first step lasts _footstep.alip_first_step_time of the lateral
+    # CoM offset from the stance foot at init (the step that leaves the orbit's lateral
+    # momentum, eq. 4.2 / 4.6), clipped to [0.1 s, first_step_fraction T]. Session 6, C plant,
+    # PD 1.0 m/s, 0.01 rad noise, 1 m/s^2 ramp: the 0.5 T first step left 0.31 m/s lateral
+    # velocity (orbit: 0.2 m/s), the second footstep sat at the min_width clip (a crossing
+    # step asked for) and with the lateral speed integral on the gait then weaved (step-mean
+    # v_y +-0.4-0.6 m/s); first_step_fraction 0.3 (~ this time) did not weave (<= 0.02 m/s).
+    first_step_alip: bool = False
     com_height: float = 0.85  # ALIP h, m
     hip_height: float = 0.87  # stance hip point above the stance foot point, m
     freeze_phase: float = 0.85  # the footstep target is held from this phase on
@@ -439,11 +448,16 @@ def make_walking_controller(
         kin = cassie_kinematics(idx, data)
         sw = 1 - stance
         z3 = jnp.zeros(3)
+        first = jnp.asarray(cfg.first_step_fraction * cfg.step_period)
+        if cfg.first_step_alip:
+            offset = jnp.maximum(jnp.abs(kin.com[1] - kin.foot_pos[stance, 1]), 1e-3)
+            t1 = alip_first_step_time(offset, cfg.step_width, cfg.step_period, cfg.com_height)
+            first = jnp.clip(t1, 0.1, first)
         return WalkingState(
             time=jnp.zeros(()),
             stance=jnp.asarray(stance, jnp.int32),
             t_step=jnp.zeros(()),
-            duration=jnp.asarray(cfg.first_step_fraction * cfg.step_period),
+            duration=first,
             step_count=jnp.zeros((), jnp.int32),
             swing_start=kin.foot_pos[sw],
             target=kin.foot_pos[sw],

@@ -43,6 +43,7 @@ class WalkingSection(Section):
     speed_integral_limit: float | None = pydantic.Field(None, ge=0)  # m/s
     speed_integral_lateral_gain: float | None = pydantic.Field(None, ge=0)  # 1/s, lateral part
     speed_integral_hold_rate: float | None = pydantic.Field(None, gt=0)  # m/s^2, ramp hold
+    first_step_alip: bool | None = None  # first step timed to end on the lateral ALIP orbit
     step_timing: bool | None = None  # shorten a step whose footstep leaves the lateral range
     step_timing_min_left: float | None = pydantic.Field(None, gt=0)  # s
     step_timing_tol: float | None = pydantic.Field(None, ge=0)  # m

@@ -190,3 +190,19 @@ def test_step_time_is_the_latest_touchdown_with_a_reachable_footstep():
     assert float(alip_step_time(lat, t_left, t_min, lo, hi, H, tol=10.0)[0]) == pytest.approx(
         t_left
     )
+
+
+@pytest.mark.parametrize("offset", [0.08, 0.144, 0.25])
+def test_alip_first_step_time_ends_on_the_lateral_orbit(offset):
+    """Second method: eq. 4.2 propagated from rest (templates.alip_propagate) for the returned
+    time reaches the eq. 4.6 orbit momentum (templates.lateral_momentum_desired)."""
+    from bttamp.control import alip_first_step_time
+    from bttamp.templates import LEFT, alip_propagate, lateral_momentum_desired
+
+    m, h, width, period = 31.0, 0.85, 0.2, 0.42
+    t1 = alip_first_step_time(jnp.asarray(offset), width, period, h)
+    _, lat = alip_propagate(jnp.asarray(offset), 0.0, t1, m, h)
+    orbit = lateral_momentum_desired(width, period, LEFT, m, h)
+    np.testing.assert_allclose(abs(float(lat)), abs(float(orbit)), rtol=1e-5)
+    if offset == 0.144:  # Cassie's home stance: ~0.29 T (the docstring's number)
+        np.testing.assert_allclose(float(t1) / period, 0.29, atol=0.01)
