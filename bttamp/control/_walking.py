@@ -172,7 +172,9 @@ class WalkingConfig:
     # speed error after 3 s +0.0004..+0.0007 / +0.007..+0.008 / +0.012..+0.013 / +0.010 m/s,
     # footsteps median 0.39 / 0.74 / 1.12 / 2.15 cm (max 0.40 / 0.81 / 1.26 / 2.42), peak-to-
     # valley 0.056 / 0.082 / 0.097 / 0.139 m/s, step-mean |v_y| <= 0.012 m/s (no drift);
-    # results/walk_start/s6_cplant_pd_20s.json, 255 CPU s.
+    # results/walk_start/s6_cplant_pd_20s.json, 255 CPU s. MJX (walk_sweep run=s6_cpu_20s, 2
+    # seeds, 20 s): PD 0-1.5 m/s 8 / 8 walked, speed error <= 0.019 m/s, footsteps <= 2.2 /
+    # 2.5 cm median / max (the walk_sweep docstring's table).
     speed_integral_lateral_gain: float | None = 0.0
     # Anti-windup of that integral during a command ramp (not in the thesis): it holds while
     # the commanded velocity changes faster than this (m/s^2, either axis; None: never), so
