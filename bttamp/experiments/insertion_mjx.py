@@ -88,7 +88,10 @@ the JAX policy on the host: 13 Deconflicts, 2 misses, search 26.51 s; host phase
 s. A jam-prone trial (7.5 mm off, variant bnc_4: many Deconflicts on every plant) where the
 plants part late in the search; the MJX solver settings do not change it.
 That rollout: compile 142 s wall, 17.3 CPU s for 32.53 s simulated at batch 1 (1.06 CPU ms a
-physics step). ``table_5_4.csv`` there: MJX BNC 100 % to Search,
+physics step). All 5 again with those defaults (``s6_cpu_bnc5_fast``): every phase time equal
+to the MuJoCo-settings run's to 0.01 s, 4/5 agree with the host (trial 3 as above); compile
+167 s wall, rollout 80.5 CPU s / 187 s wall (against 868 CPU s: 0.99 CPU ms per trial and
+physics step against 10.7), 147 CPU s for the MJX part. ``table_5_4.csv`` there: MJX BNC 100 % to Search,
 80 % from Embed on these 5.
 
 MJX step cost (session 6, ``benchmarks/insertion_mjx_solver.py``: host C-MuJoCo states of the
