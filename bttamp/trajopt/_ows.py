@@ -209,6 +209,19 @@ s. Back to back with the session-5 code (``git archive 579c522``, load 7.7-9.2):
 69 ms per iteration on the 30 feasible both ways (Hessian 12.1 / 15.8 ms, Jacobian 4.1 / 5.3
 ms), 37 / 30 solver-feasible, 37 / 20 pass the re-check, min collision margin +5.4 / -28.4 mm;
 the 3 remaining stall stops trace 3-20 (candidate 522), 0.01-0.3 (609) and 0.05-9 (705).
+Full run with these defaults (``results/gait_library/full_s6``, two workers, nice 10, load
+8.3-9.6 on the 2 shared cores: 39:50 wall): 878.8 CPU s (863.6 s in the solves, 1.17 CPU s per
+candidate against full_s5's 1.70; passed 730 s, 1.08 each, 19.7 iterations, 55 ms per
+iteration; 62 stall stops 134 s, 2.16 each), i.e. ~7.3 min wall on the idle machine with two
+workers (CPU s / 2). 667/729 crossed + 6/6 wide solver-feasible (full_s5 597 + 5; thesis
+520/729), 673 pass the MuJoCo re-check, 0 fail (full_s5: 10 collision dips); 13 of full_s5's
+feasible candidates stalled, 84 of its stall stops are feasible; cost median 1.00x on the 589
+feasible both ways. Min collision margin of the dense-40 re-check -0.56 mm (candidate 240,
+inside the 1 mm gate and the rows' own tolerance, 1e-4 m^2 = 0.7 mm at l_min 7 cm); a
+160-per-interval re-check of all 673 finds that one candidate 4.6 mm below l_min (toe-tarsus,
+s = 0.96 of the last interval, between two rows 1/16 apart) and every other >= +0.1 mm.
+``collision_substeps_end`` 15 (every 1/32) solved candidate 240 at +53.7 mm (320 points per
+interval), ~6 % more CPU on two others.
 Not tried (time): variable scaling, multiplier warm starts, fewer stage points, collision rows
 only for the pairs that come close.
 """
