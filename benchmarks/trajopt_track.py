@@ -51,6 +51,17 @@ then, C MuJoCo plant on the CPU (28 primitives: 60-75 CPU s per variant incl. co
       --plant c --inputs results/gait_library_track/s4_apex30_inputs.npz \
       --variants '{"best": {"ankle_gain": 300, "accel_feedforward": 1.0, "liftoff": 0.05}}'
 
+Session 6: the session-5 library (its inputs already have the stage points), batched MJX on
+the CPU here in resumable batches (``--resume``: each batch's records under FOLDER/<variant>/,
+a rerun skips them; one compile for every batch; the GPU command is in
+/work/briefs/gpu_requests/s6_trajtrack.txt):
+
+  OUT=results/gait_library_track/s6_mjx_full nice -n 10 .venv/bin/python \
+      benchmarks/trajopt_track.py --direct --plant mjx \
+      --inputs results/gait_library/full_s5_track/track_inputs.npz --batch 74 \
+      --resume results/gait_library_track/s6_mjx_full/resume \
+      --variants '{"direct": {"swing_path": "direct"}}'
+
 CPU here: session 3, 2 primitives (load ~20), 130-140 CPU s, nearly all XLA compile; session
 4, 1 primitive x 2 start phases 127 CPU s, 28 primitives 164 CPU s, 28 x 3 hip offsets 193
 CPU s (load 25-37; results in the ``_tracking`` docstring).

@@ -156,6 +156,24 @@ in their cells at all).
 keyframe, not the primitive's own full-model end, as the thing the solver hits (the
 rigid-to-full mapping moves the end velocity by 0.028 m/s median).
 
+**Batched MJX, whole library, CPU here** (``plant="mjx"``, "direct", 8 batches of 74 in one
+compile, resumable; ``benchmarks/trajopt_track.py --direct --plant mjx --batch 74 --resume``,
+results/gait_library_track/s6_mjx_full): **156 of 592 tracked** against the C plant's 163 (145
+by both; the same verdict for 563 of 592, the same first reason for 513; the 29 that differ sit
+at a threshold). Per primitive, MJX against C: end CoM 2.8 mm apart (median; p90 1.8 cm), end
+CoM velocity 0.024 m/s (p90 0.17), touch-down point 1.6 mm (p90 7.6 mm), touch-down time 1 ms.
+350 CPU s in all (about 0.19 ms CPU per robot-step after a ~100 s compile; 15 min wall at load
+9), against 165 CPU s for the C plant.
+
+**Hand-over** (``track_direct(..., handover=3)``, C plant, the default PD ``WalkingConfig``,
+commanded the end keyframe's sagittal speed and lateral 0): of 8 tracked crossed-leg
+primitives of the 60 (end lateral apex speed 0.3-0.9 m/s away from the new stance foot) all 8
+fell 0.39-0.55 s after the hand-over (0-1 controller steps); of the 6 tracked primitives with
+the smallest lateral end speed, the one wide step walked its 3 steps, the 5 crossed ones (|vy|
+0.13-0.25 m/s) fell after 2-3 controller steps (1.1-1.24 s). The walking controller's
+footstep range keeps each swing foot on its own side, so it cannot take the step that a
+crossed-leg end state needs (the synthesizer chains another primitive there instead).
+
 The module needs numpy, mujoco, jax and ``bttamp.control`` / ``bttamp.sim`` only (no casadi),
 so the MJX stage runs on a GPU node whose wheels have no casadi: ``tracking_inputs`` (host,
 C MuJoCo) writes a small npz and ``track_primitives`` (MJX, vmapped over primitives) reads
@@ -849,7 +867,8 @@ def track_direct(
         int), ``ho_fallen`` (fell or diverged before them) and ``ho_time`` (s walked). The
         hand-over state: the current stance, a fresh swing of the remaining T1 from where
         the swing foot is (the controller's ``init`` with ``duration`` T1), commanded the end
-        keyframe's velocity (``inputs["end_vel"]``), heading 0; each further step gets up to
+        keyframe's sagittal velocity (``inputs["end_vel"]``; lateral 0: a gait's mean), heading
+        0; each further step gets up to
         ``walking.max_phase`` of its period.
       resume_dir: a folder: each batch's records are saved there as ``batch_<first row>.npz``
         (with the rows and the batch size) and a batch already there is loaded, not run
@@ -902,7 +921,8 @@ def track_direct(
                 from bttamp.control import WalkingConfig
 
                 wc = WalkingConfig() if walking is None else walking
-                ho = (handover, wc, np.asarray(inputs["end_vel"], float)[pad])
+                v = np.asarray(inputs["end_vel"], float)[pad] * [1.0, 0.0]  # a gait's mean vy: 0
+                ho = (handover, wc, v)
             out = run(env, ctl, ref, sub, T[pad], n_ticks, progress, log, ho)
         else:
             out = run(sub, ref, T[pad])
@@ -945,7 +965,7 @@ def _direct_c(env, ctl, ref, sub, T, n_ticks, progress, log, handover=None) -> d
 
         def w_init(qpos, qvel, stance, t_left):
             d = full(qpos, qvel)
-            return walk.init(d, 0)._replace(stance=stance, duration=t_left)
+            return walk.init(d, stance)._replace(duration=t_left)
 
         def w_tick(ws, qpos, qvel, v):
             cmd = WalkCommand(velocity=v, heading=jnp.zeros(()))
