@@ -68,8 +68,9 @@ shoulder (``results/insertion_mjx/s6_rj45_seed0``, ``host_categories=[rj45] host
 its rows now in ``benchmarks/insertion_mjx_seed0``): the JAX policy on C MuJoCo and the host
 phases 50/50 inserted and removed, agreement 50/50, every final phase as before; 9 JAX-policy
 and 5 host-phase trials end Embed 0.01 s later, trial 48 searches 3.23 s (was 2.94); mean
-search 3.13 / 3.13 s, lock 5.14 / 5.23 s (94 + 17 CPU s). D-Sub, IEC, BNC, HDMI trials 0-2
-re-run on both host plants: bit-identical outcomes and times. Seed 1 RJ45 likewise
+search 3.13 / 3.13 s, lock 5.14 / 5.23 s (94 + 17 CPU s). D-Sub, IEC, BNC, HDMI trials 0-4
+(every variant) re-run on both host plants (``s6_check3``, ``s6_check5``): bit-identical
+outcomes and times. Seed 1 RJ45 likewise
 (``s6_rj45_seed1``, now in ``benchmarks/insertion_mjx_seed1``; 123 + 17 CPU s): the same
 outcomes as before (JAX policy 49/50, trial 23 loops in Search as in session 4; host phases
 50/50), 4 / 3 trials 0.01 s apart. The session-5 CPU MJX RJ45

@@ -15,7 +15,7 @@ search, BNC the spiral), CPU here; seed 0 ``results/insertion_table/s3_edge40_se
 RJ45 row re-measured after issue 11's catch shoulder (session 6, ``s6_rj45_seed0``:
 ``run_categories=[rj45]``, the same 50 trials; 16.3 CPU s; seed 1 likewise, ``s6_rj45_seed1``:
 the same values to 0.01 s); the D-Sub, IEC, BNC and HDMI
-trials re-run in session 6 are bit-identical to session 3's (the shoulder is on the RJ45 lever
+trials re-run in session 6 (0-4, every variant) are bit-identical to session 3's (the shoulder is on the RJ45 lever
 only). Mean cumulative s (median), success with its Wilson 95 % interval:
 
 ============  ===============  ==================  ===================  ========================
