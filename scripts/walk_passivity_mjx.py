@@ -34,7 +34,12 @@ walked with ``speed_integral_lateral_gain=0`` (the default since: footsteps 1.18
 median / max, speed error +0.038 m/s over 3-8 s, peak-to-valley 0.096 m/s); passivity 2.0 m/s
 seed 3 (fell at 4.19 s in the sweep) walked 8 s here (footsteps 2.5 / 3.8 cm, +0.060 m/s): the
 same start in a batch of 8 with both laws' controllers (the sweep) and alone part ways in
-float32, so that fall is the 2 m/s gait's sensitivity, not a start that always fails.
+float32, so that fall is the 2 m/s gait's sensitivity, not a start that always fails. Seeds 0-7
+at 2.0 m/s, 6 s, ``--variants "" "speed_integral_hold_rate=0.1"`` (16 robots, one compile):
+16 / 16 walked; speed error over 3-6 s +0.093..+0.096 m/s without the ramp hold, +0.076..+0.078
+with it (the overshoot after the ramp: the integral wound up during it), footsteps 2.6 / 3.8 and
+2.6 / 3.4-3.5 cm median / max, peak-to-valley 0.16 / 0.155 m/s (results/walk_start/
+s6_mjx_passivity2_hold.json).
 
 On a GPU: ``scripts/gpu_run.sh python3 scripts/walk_passivity_mjx.py --speeds 0.5 1.0 1.5 2.0
 --seconds 60 --out walk_passivity/s4_60s.json`` (writes under ``$OUT`` when it is set; batch-1
