@@ -87,6 +87,38 @@ def parse_config(s: str) -> dict:
             "cone": p[4] if len(p) > 4 else "e", "max_contacts": int(p[5]) if len(p) > 5 else -1}  # fmt: skip
 
 
+_NITER: list = []  # the solver's iteration count of the step being traced (``tap_niter``)
+
+
+def tap_niter() -> None:
+    """Makes MJX's solver leave its iteration count in ``_NITER`` (MJX 3.17 never writes
+    ``Data.solver_niter``: what ``put_data`` copied from C stays there): its
+    ``jax.lax.while_loop`` is wrapped so the final context's ``solver_niter`` (a tracer of the
+    step being traced) is kept; the caller reads it right after ``mjx.step``. A benchmark
+    hook only: the solver's results are unchanged."""
+    import types
+
+    from mujoco.mjx._src import solver
+
+    if getattr(solver, "_tapped", False):
+        return
+    real = jax.lax.while_loop
+
+    def while_loop(cond, body, init):
+        out = real(cond, body, init)
+        if hasattr(out, "solver_niter"):
+            _NITER.append(out.solver_niter)
+        return out
+
+    solver.jax = types.SimpleNamespace(
+        **{k: getattr(jax, k) for k in dir(jax) if not k.startswith("__")}
+    )
+    solver.jax.lax = types.SimpleNamespace(**{k: getattr(jax.lax, k) for k in dir(jax.lax)
+                                              if not k.startswith("__")})  # fmt: skip
+    solver.jax.lax.while_loop = while_loop
+    solver._tapped = True
+
+
 def count_eqns(jaxpr, while_trip: float, mult: float = 1.0, acc=None, scan_len: int = 1) -> dict:
     """Equations of a jaxpr executed per call: scan bodies times their length, while bodies
     times ``while_trip``, a ``cond`` its largest branch, a ``switch`` (> 2 branches: the tick's
@@ -201,6 +233,7 @@ def main() -> None:
     args = ap.parse_args()
     from mujoco import mjx
 
+    tap_niter()
     from bttamp.manipulation.skills.insertion_jax import InsertionPolicy
     from bttamp.manipulation.skills.insertion_jax_plant import batch_models
     from bttamp.manipulation.skills.insertion_phases import SearchConfig
@@ -265,7 +298,9 @@ def main() -> None:
             def body(d, _):
                 d = mjx.step(mx, d)
                 ncon = jnp.sum(d._impl.contact.dist < 0)
-                return d, (d._impl.solver_niter, ncon)
+                # iterations = 1 has no while loop (one solver iteration)
+                niter = _NITER.pop() if _NITER else jnp.int32(min(mx.opt.iterations, 1))
+                return d, (niter, ncon)
 
             return jax.lax.scan(body, d, None, length=args.steps)
 
@@ -275,6 +310,7 @@ def main() -> None:
             res.setdefault("eqns", {})[c["name"]] = {"base": eq[0], "per_iteration": eq[1] - eq[0]}
             print(json.dumps({"config": cs, "eqns_base": eq[0], "eqns_per_iteration": eq[1] - eq[0]}),
                   flush=True)  # fmt: skip
+        _NITER.clear()
         f = jax.jit(jax.vmap(roll, in_axes=(axes, 0)))
         w0, p0 = time.perf_counter(), time.process_time()
         exe = f.lower(mxb, d0).compile()
