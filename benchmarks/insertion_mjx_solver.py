@@ -9,7 +9,7 @@ only, ``vmap(mjx.step)`` in ``lax.scan``) and reports per phase
 
 | column | meaning |
 | --- | --- |
-| ``niter`` | mean / max MJX solver iterations per step (``d.solver_niter``) |
+| ``niter`` | mean / max MJX solver iterations per step (``tap_niter``) |
 | ``c_niter`` | mean C-MuJoCo solver iterations per step, same states (host settings) |
 | ``ncon`` | contacts with ``dist < 0`` per step, mean (of the ``ncon`` MJX computes) |
 | ``dq`` | largest joint difference MJX - C after ``--steps`` steps, mm / mrad |
@@ -33,16 +33,18 @@ benchmarks/insertion_mjx_solver.py --category dsub --trials 2``.
 Measured (session 6, CPU here, 2 cores at load 6-10, nice 10; ``--category dsub --trials 3
 --every-row 0.5 --steps 30``: 37 rows, one batch, both settings in the same run):
 
-| setting | CPU ms / batched step | niter batch max | contacts (max) | dq mm | dF N |
+| setting | CPU ms / batched step | MJX niter per row: mean, p90, max; batch max per step | contacts (max) | dq mm | dF N |
 | --- | --- | --- | --- | --- | --- |
-| MuJoCo's (100, 50, 1e-8, 0.01, all 180 contacts) | 346 | 3 | 1.3-7.1 (12) | 0.14 | 5.5 |
-| ``insertion_mjx``'s (20, 8, 1e-8, 0.01, 24 contacts) | 24.1 | 3 | 1.3-7.1 (12) | 0.15 | 5.5 |
+| MuJoCo's (100, 50, 1e-8, 0.01, all 180 contacts) | 445 (another run: 346) | 1.1-3.4, 4, 10; 6.6 | 1.3-7.1 (12) | 0.14 | 5.5 |
+| ``insertion_mjx``'s (20, 8, 1e-8, 0.01, 24 contacts) | 17.7 (24.1) | 1.1-3.4, 4, 9; 6.6 | 1.3-7.1 (12) | 0.15 | 5.5 |
 
-(dq, dF: largest MJX - C difference after 30 steps, C at MuJoCo's settings; the 5.5 N is one
-Search row at either setting.) Other runs of the same rows: 24 contacts with 50 line-search
-iterations 38, with 6 17.1 (dF 0.6 N), with 4 16.5 (dF 8 N); pyramidal cones (6 rows, batch 6)
-4.9 against 13.8 elliptic, dF 3.5 N. BNC (2 trials, 32 rows) penetrating contacts at most 45,
-RJ45 (29 rows) 16; MJX solver iterations 0-3 per step in every category (C MuJoCo 0-2.5).
+(niter: MJX's, tapped from its solver loop, ``tap_niter``; C MuJoCo 0.4-1.3 per row on the
+same states. dq, dF: largest MJX - C difference after 30 steps, C at MuJoCo's settings; the
+5.5 N is one Search row at either setting.) Other runs of the same rows: 24 contacts with 50
+line-search iterations 38, with 6 17.1 (dF 0.6 N), with 4 16.5 (dF 8 N); pyramidal cones (6
+rows, batch 6) 4.9 against 13.8 elliptic, dF 3.5 N. BNC (2 trials, 32 rows) penetrating
+contacts at most 45, RJ45 (29 rows) 16. ``--count`` (D-Sub): 11.0k equations per step plus
+7.4k per solver iteration (MuJoCo's settings 12.0k + 42.4k); the tick 22-32k per call.
 """
 
 from __future__ import annotations

@@ -97,30 +97,35 @@ physics step against 10.7), 147 CPU s for the MJX part. ``table_5_4.csv`` there:
 
 MJX step cost (session 6, ``benchmarks/insertion_mjx_solver.py``: host C-MuJoCo states of the
 first trials every 0.5 s, Meet to Unplug, rolled 30 physics steps as one vmapped MJX batch;
-CPU here, 2 cores at load 8-11, niced). The solver is not what runs long: MJX needs 0-4
-iterations per step (batch max 3-4; C MuJoCo 0-2.5 on the same states), every category. What
-costs is (a) the constraint rows: MJX computes every candidate geom pair's contacts each step
-(D-Sub/IEC/HDMI 180, RJ45 264, BNC 360, elliptic: x3 rows) where at most 12 / 16 / 45 are ever
-penetrating (``ncon_max``), and (b) the line search: a ``lax.scan`` of ``ls_iterations`` (50)
-whose ``lax.cond`` is a select under ``vmap``, so every solver iteration pays all 50. D-Sub,
-batch 37, CPU ms per batched step: MuJoCo's settings 346-376; 24 contacts (``mjx_max_contacts``)
-38; + 6 line-search iterations 17; the defaults below 24.1 against 346 in the same run, the
-states as close to the host's as at MuJoCo's settings (0.15 mm, the same F/T after 30 steps). 4 line-search iterations
-move the F/T by up to 8 N after 30 steps (6: 0.6 N, 50: 0.1 N): the default is 8. Pyramidal
-cones would be 3x cheaper again but move the F/T by 3.5 N in Embed (not used). Defaults
-(``mjx_*`` keys; the host keeps MuJoCo's): 20 iterations at most, 8 line-search iterations,
-tolerances MuJoCo's, contacts D-Sub/IEC/HDMI 24, RJ45 32, BNC 64 (2x the most seen). The
-policy step with the tick costs 5.1 CPU ms per batched call (batch 6), without it 1.3: the tick
-(every 5th step) is ~4 % of a period at MuJoCo's settings. On the GPU a step is bound by the
-number of sequential kernels, not by flops: counted as jaxpr equations executed per step (scan
-and while bodies times their trips), MuJoCo's settings cost 12.0k + 42.4k per solver iteration
-(D-Sub), the MJX-only settings 11.0k + 7.4k (BNC 12.1k + 7.6k, RJ45 12.5k + 7.3k), the tick 22-32k
-per call; with ~3.5 iterations (the batch max) the step falls from ~167k to ~43k equations (tick
-included), which on the session-6 H100 run (174 ms per step in Search, 1.04 us per equation)
-projects ~45 ms per step: the 150 merged trials (slowest 22 s, 11k steps) ~500 s, BNC (33 s,
-16.5k steps) ~780 s, RJ45 ~280 s; ``mjx_parallel_rollout`` rolls them out at once (the host
-launches of one overlap the others' on the GPU). The 5-minute target needs ~10x fewer
-sequential kernels again (the rest of ``mjx.step`` alone is ~11k equations per step).
+CPU here, 2 cores at load 6-11, niced). MJX's solver iterations (tapped from its loop: MJX 3.17
+never writes ``Data.solver_niter``) per row and step: mean 1.1 (Meet), 1.8 (Search), 3.4
+(Embed), 0.3 (Unplug), p90 4, max 10 (D-Sub; C MuJoCo 0.4-1.3 on the same states); the vmapped
+loop runs to the batch max, 6.6 per step at batch 37. What costs per iteration is the line
+search, a ``lax.scan`` of ``ls_iterations`` (50) whose ``lax.cond`` is a select under ``vmap``
+(every iteration pays all 50), and per row the constraint rows: MJX computes every candidate
+geom pair's contacts each step (D-Sub/IEC/HDMI 180, RJ45 264, BNC 360; elliptic: x3 rows) where
+at most 12 / 16 / 45 penetrate (``ncon_max``). D-Sub, batch 37, CPU ms per batched step:
+MuJoCo's settings 346-445; 24 contacts (``mjx_max_contacts``) 38; + 6 line-search iterations
+17; the defaults below 17.7-24.1 against 346-445 in the same run, with the same iterations
+(batch max 6.6, max 9: the cap of 20 never binds) and the states as close to the host's as at
+MuJoCo's settings (0.15 mm, the same F/T after 30 steps). 4 line-search iterations move the F/T
+by up to 8 N after 30 steps (6: 0.6 N, 50: 0.1 N): the default is 8. Pyramidal cones would be
+3x cheaper again but move the F/T by 3.5 N in Embed (not used). Defaults (``mjx_*`` keys; the
+host keeps MuJoCo's): 20 iterations at most, 8 line-search iterations, tolerances MuJoCo's,
+contacts D-Sub/IEC/HDMI 24, RJ45 32, BNC 64 (~2x the most seen). The policy step with the tick
+costs 5.1 CPU ms per batched call (batch 6; 16 at batch 196), without it 1.3 (0.9): on the CPU
+the tick (every 5th step) is a few % of a period. On the GPU a step of this batch is bound by
+the number of sequential kernels, not by flops: counted as jaxpr equations executed per step
+(``--count``: scan and while bodies times their trips), MuJoCo's settings cost 12.0k + 42.4k
+per solver iteration (D-Sub), the MJX-only settings 11.0k + 7.4k (BNC 12.1k + 7.6k, RJ45 12.5k
++ 7.3k), the tick 22-32k per call (every 5th step); at 8 iterations (the batch max at batch
+150, extrapolated) a step falls from ~358k to ~77k equations, which on the session-6 H100 run
+(174 ms per step in Search at MuJoCo's settings: ~0.49 us per equation) projects ~37-45 ms per
+step: the 150 merged trials (slowest 22 s, 11k steps) ~440 s, BNC (33 s, 16.5k steps) ~690 s,
+RJ45 ~240 s; ``mjx_parallel_rollout`` rolls them out at once (the 12:50 run was host-bound: one
+core launching kernels). The 5-minute target needs several times fewer sequential kernels
+again: the solver iterations at the batch max (8 x 7.4k) are most of a step, the rest of
+``mjx.step`` ~11k (kinematics 3.8k, collision 1.3k, the F/T sensors 1.1k).
 With these settings (``results/insertion_mjx/s6_cpu_fast2``: ``configs/insertion_mjx_gpu.yaml``
 with ``mjx_trials=2 t_max=12 mjx_parallel_rollout=true mjx_chunk=50``, CPU here, load ~10) the
 first 2 trials of every category agree with the host 10/10 (all inserted and removed, same
@@ -129,7 +134,8 @@ HDMI 1.32 / 1.32, 3.87 / 2.74, RJ45 2.94 / 2.72, 3.08 / 3.06, BNC 0.86 / 0.86, 5
 the D-Sub pair as at MuJoCo's settings in session 5); rollouts in CPU s: BNC 11.9 for 5390
 steps of 2 trials (1.1 CPU ms per trial and step; MuJoCo's settings: ~10), the merged 6 trials
 to 6.19 s in 26 s wall, RJ45 in 13 s wall; the three compiles (threads, at once) 538-664 s wall,
-~240 CPU s. The whole sweep on this CPU is then ~3e3 CPU s of rollout (was ~1.7e4).
+~240 CPU s. The whole sweep on this CPU, extrapolated at ~1.1-1.2 CPU ms per trial and step,
+is then ~3e3 CPU s of rollout (was ~1.7e4).
 
 Measured (session 4, CPU here, 2 cores at load 20-31, niced; seed 0, the default config, host
 plants split over processes with ``host_categories`` and merged with ``cached_only`` +

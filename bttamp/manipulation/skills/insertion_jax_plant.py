@@ -61,10 +61,11 @@ class MjxSolver(NamedTuple):
     all contacts).
 
     Why (``benchmarks/insertion_mjx_solver.py``): the MJX solver is a ``while_loop`` (under
-    ``vmap``: until the slowest trial converges) around a line search that is a ``lax.scan``
-    of ``ls_iterations`` with a ``lax.cond`` per iteration, which ``vmap`` turns into a
-    select: every solver iteration pays all ``ls_iterations``. The bench needs few: see the
-    measurements in ``insertion_mjx``'s docstring.
+    ``vmap``: until the slowest trial converges, here 1-10 iterations) around a line search
+    that is a ``lax.scan`` of ``ls_iterations`` with a ``lax.cond`` per iteration, which
+    ``vmap`` turns into a select: every solver iteration pays all ``ls_iterations``; and MJX
+    builds constraint rows for every candidate pair's contacts, penetrating or not. See the
+    measurements in ``insertion_mjx``'s docstring ("MJX step cost").
 
     Attributes:
       iterations: solver iterations at most (``opt.iterations``).
