@@ -134,7 +134,10 @@ The touch-down state itself is ahead (CoM +2.3 cm, +0.064 m/s at 3 % early conta
 +3.5 / -1.8 cm in x / y); stiffer stance-ankle feedback tips the capsule foot (falls).
 
 **Whole library, "direct"** (C plant, one batch, 165 CPU s): **163 of 592 tracked** (139 with
-the session-5 defaults; 115 in both, 24 only then, 48 only now); first failed test: touch-down
+the session-5 defaults; 115 in both, 24 only then, 48 only now; the same 163 in-process,
+``bttamp run configs/gait_library_full.yaml run=full_s6_track track=true termination=feasible
+collision_substeps_end=-1`` with full_s5's sweep copied in: table 392 cell transitions after the
+re-check -> **34** after tracking, 28 in session 5); first failed test: touch-down
 off 164, end CoM position 219, velocity 31, fell 15. Tracked by the swing peak of the primitive:
 < 0.2 m 116 of 185, 0.2-0.3 m 28 / 118, 0.3-0.4 m 16 / 104, > 0.4 m 3 / 185. Medians: foot
 0.038 m, |pos| 0.030 / 0.025 m, |vel| 0.074 / 0.095 m/s.
@@ -163,7 +166,8 @@ by both; the same verdict for 563 of 592, the same first reason for 513; the 29 
 at a threshold). Per primitive, MJX against C: end CoM 2.8 mm apart (median; p90 1.8 cm), end
 CoM velocity 0.024 m/s (p90 0.17), touch-down point 1.6 mm (p90 7.6 mm), touch-down time 1 ms.
 350 CPU s in all (about 0.19 ms CPU per robot-step after a ~100 s compile; 15 min wall at load
-9), against 165 CPU s for the C plant.
+9), against 165 CPU s for the C plant; rerunning the command loads the 8 saved batches (0.35 CPU
+s, the same 156).
 
 **Hand-over** (``track_direct(..., handover=3)``, C plant, the default PD ``WalkingConfig``,
 commanded the end keyframe's sagittal speed and lateral 0): of 8 tracked crossed-leg
