@@ -135,7 +135,7 @@ The touch-down state itself is ahead (CoM +2.3 cm, +0.064 m/s at 3 % early conta
 
 **Whole library, "direct"** (C plant, one batch, 165 CPU s): **163 of 592 tracked** (139 with
 the session-5 defaults; 115 in both, 24 only then, 48 only now; the same 163 in-process,
-``bttamp run configs/gait_library_full.yaml run=full_s6_track track=true termination=feasible
+``bttamp run configs/gait_library_full.yaml run=full_s5_track_s6 track=true termination=feasible
 collision_substeps_end=-1`` with full_s5's sweep copied in: table 392 cell transitions after the
 re-check -> **34** after tracking, 28 in session 5); first failed test: touch-down
 off 164, end CoM position 219, velocity 31, fell 15. Tracked by the swing peak of the primitive:
