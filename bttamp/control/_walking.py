@@ -305,6 +305,13 @@ class WalkingConfig:
 # 0.14 / 0.56 / 1.36, peak-to-valley 0.129 / 0.101 / 0.106 / 0.134 m/s, left knee saturated
 # in 8.7 / 6.0 / 3.3 / 5.3 % of ticks; 333 CPU s). Which of the three parts is needed is not
 # measured (no ablation).
+# Session 6, noisy starts (0.01 rad, CassieEnv's draw; 1 m/s^2 ramp), C plant, 8 seeds per speed,
+# 10 s: 0 / 0.5 / 1.0 / 1.5 m/s 32 / 32 walked (speed error after 3 s +0.003..+0.004 / +0.013
+# / +0.024..+0.026 / +0.028..+0.030 m/s, footsteps median 0.02 / 0.14 / 0.42 / 1.04 cm, max
+# 0.04 / 0.14 / 0.53 / 1.32), 2.0 m/s 7 / 8 (env seed 36 fell at 4.15 s, footstep 31 cm off;
+# the others +0.043 m/s, 2.3 / 3.7 cm); results/walk_start/s6_cplant_passivity_10s.json, 287 CPU
+# s. MJX: 2.0 m/s fell once in each batched sweep (session 5 seed 3 at 4.19 s, session 6 seed 8
+# at 4.40 s), 16 / 16 walked 6 s in a batch of seeds 0-7 (scripts/walk_passivity_mjx.py).
 LAW_DEFAULTS: dict[str, dict] = {
     "pd": {},
     "passivity": {
