@@ -42,8 +42,12 @@ Measured (session 6, CPU here, 2 cores at load 6-10, nice 10; ``--category dsub 
 same states. dq, dF: largest MJX - C difference after 30 steps, C at MuJoCo's settings; the
 5.5 N is one Search row at either setting.) Other runs of the same rows: 24 contacts with 50
 line-search iterations 38, with 6 17.1 (dF 0.6 N), with 4 16.5 (dF 8 N); pyramidal cones (6
-rows, batch 6) 4.9 against 13.8 elliptic, dF 3.5 N. BNC (2 trials, 32 rows) penetrating
-contacts at most 45, RJ45 (29 rows) 16. ``--count`` (D-Sub): 11.0k equations per step plus
+rows, batch 6) 4.9 against 13.8 elliptic, dF 3.5 N. BNC (2 trials, 32 rows): MuJoCo's
+settings 1014 CPU ms per batched step, ``insertion_mjx``'s (64 contacts) 39.3 (another run of
+the same rows), the same states after 30 steps (dq 0.63 mm, dF 21.8 N in one Meet row at both:
+MJX's capsule/box contacts against C's), iterations per row 1.5-3.7, max 10, batch max 7.6;
+penetrating contacts at most 45 (4 trials, 125 rows: 47, batch max iterations 8.1); RJ45 (29
+rows) 16. ``--count`` (D-Sub): 11.0k equations per step plus
 7.4k per solver iteration (MuJoCo's settings 12.0k + 42.4k); the tick 22-32k per call.
 """
 
