@@ -142,7 +142,7 @@ off 164, end CoM position 219, velocity 31, fell 15. Tracked by the swing peak o
 < 0.2 m 116 of 185, 0.2-0.3 m 28 / 118, 0.3-0.4 m 16 / 104, > 0.4 m 3 / 185. Medians: foot
 0.038 m, |pos| 0.030 / 0.025 m, |vel| 0.074 / 0.095 m/s. The session-6 library
 (``results/gait_library/full_s6``, ``termination="first_feasible"``, 673 re-checked; tracked
-in-process as ``run=full_s6_track track=true`` with its sweep copied in, 375 s at load 7-8):
+in-process as ``run=full_s6_track track=true`` with its sweep copied in, 375 s wall, load 7-8):
 **148 of 673** tracked, table 526 -> 30 transitions; first failed test: touch-down 187, end
 position 280, velocity 37, fell 21; end in the table cells 119, ``end_test="cell"`` 104. Its
 swing feet kick as high (peak median 0.27 m, 298 of 673 above 0.3 m; tracked: < 0.2 m 103 of
