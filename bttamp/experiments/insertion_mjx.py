@@ -134,7 +134,11 @@ HDMI 1.32 / 1.32, 3.87 / 2.74, RJ45 2.94 / 2.72, 3.08 / 3.06, BNC 0.86 / 0.86, 5
 the D-Sub pair as at MuJoCo's settings in session 5); rollouts in CPU s: BNC 11.9 for 5390
 steps of 2 trials (1.1 CPU ms per trial and step; MuJoCo's settings: ~10), the merged 6 trials
 to 6.19 s in 26 s wall, RJ45 in 13 s wall; the three compiles (threads, at once) 538-664 s wall,
-~240 CPU s. The whole sweep on this CPU, extrapolated at ~1.1-1.2 CPU ms per trial and step,
+~240 CPU s. The first 3 of D-Sub, IEC, HDMI, RJ45 (``s6_cpu_fast3``, same command with
+``mjx_trials=3 'mjx_categories=[dsub,iec,hdmi,rj45]'``): 12/12 agree with the host (third
+trials' search MJX / host: D-Sub 5.19 / 5.19, IEC 3.63 / 3.63, HDMI 1.43 / 1.51, RJ45 3.25 /
+3.25 s); the merged 9 to 7.3 s simulated in 30 CPU s (0.9 CPU ms per trial and step), compiles
+219 / 260 s wall at load 4-7. The whole sweep on this CPU, extrapolated at ~1.1-1.2 CPU ms per trial and step,
 is then ~3e3 CPU s of rollout (was ~1.7e4).
 
 Measured (session 4, CPU here, 2 cores at load 20-31, niced; seed 0, the default config, host
