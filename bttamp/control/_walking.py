@@ -102,6 +102,12 @@ class WalkingConfig:
     # velocity (orbit: 0.2 m/s), the second footstep sat at the min_width clip (a crossing
     # step asked for) and with the lateral speed integral on the gait then weaved (step-mean
     # v_y +-0.4-0.6 m/s); first_step_fraction 0.3 (~ this time) did not weave (<= 0.02 m/s).
+    # With it on and the lateral integral ON (0.5 1/s): C plant, PD 0 / 0.5 / 1.0 / 1.5 m/s x 8
+    # seeds x 20 s, 32 / 32 walked, step-mean |v_y| <= 0.034 m/s, speed error +0.0002 / +0.005
+    # / +0.011 / +0.008 m/s, footsteps median 0.38 / 0.74 / 1.11 / 2.14 cm, max 0.43 / 0.78 /
+    # 1.24 / 2.34 (results/walk_start/s6_cplant_pd_20s_firstalip_latint05.json, 219 CPU s): a
+    # start-up fix on its own. Off: the lateral integral is off instead (its default), and this
+    # is not measured in MJX, with that default, or for the passivity law.
     first_step_alip: bool = False
     com_height: float = 0.85  # ALIP h, m
     hip_height: float = 0.87  # stance hip point above the stance foot point, m
