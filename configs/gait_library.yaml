@@ -7,7 +7,7 @@ crossed_limit: 6
 wide_limit: 2
 n_intervals: 3
 collision_substeps: 3
-collision_substeps_end: 7
+collision_substeps_end: 15
 termination: first_feasible
 max_iter: 150
 stall_iter: 45

@@ -17,18 +17,20 @@
 # the stall stops 2.40 instead of 2.85 CPU s): ~1.6-1.7 CPU s per candidate expected on the idle
 # machine, ~12 min wall with two workers. Session 5 full run (full_s5, now pinned in
 # configs/gait_library_full_s5.yaml): 1,266 CPU s, 597/729 + 5/6 feasible, 592 passed, the 10
-# failures collision dips in the last interval. Session 6 defaults: collision_substeps_end 7
-# (no dip on the sample) and termination first_feasible (stall stops had passed through
-# feasible iterates), the home pose computed once, the collision blocks compiled: on the
-# 40-candidate sample 1.16 against 1.76 CPU s per candidate back to back (numbers in
-# bttamp/trajopt/_ows.py).
+# failures collision dips in the last interval. Session 6 defaults: collision_substeps_end 15
+# and termination first_feasible (stall stops had passed through feasible iterates), the home
+# pose computed once, the collision blocks compiled. Full runs (numbers in
+# bttamp/trajopt/_ows.py): full_s6 (collision_substeps_end 7) 878.8 CPU s, 1.17 per candidate,
+# 667 + 6 feasible, 673 passed, one 4.6 mm dip at 160 re-check points per interval;
+# full_s6_end15 (these defaults) 1,019 CPU s, 1.36 per candidate (~8.5 min wall idle, CPU / 2),
+# 666 + 6 feasible, 672 passed, no dip at 40 or 160 points per interval (min +1.6 mm).
 experiment: gait_library
 run: full
 crossed_limit: -1
 wide_limit: -1
 n_intervals: 3
 collision_substeps: 3
-collision_substeps_end: 7
+collision_substeps_end: 15
 termination: first_feasible
 max_iter: 150
 stall_iter: 45

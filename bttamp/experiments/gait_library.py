@@ -62,9 +62,10 @@ class Config(ExperimentConfig):
     wide_limit: int = 1  # first N wide-step candidates; -1: all
     n_intervals: int = 3  # Hermite-Simpson intervals per domain
     collision_substeps: int = 3  # eq. 3.7 points between stage points
-    # OWSConfig.collision_substeps_end: the same in the OWS's last interval (-1: as above); 7
-    # since session 6 (every between-knot collision dip of full_s5 lay there)
-    collision_substeps_end: int = 7
+    # OWSConfig.collision_substeps_end: the same in the OWS's last interval (-1: as above); 15
+    # since session 6 (every between-knot collision dip of full_s5 lay there; 7 left one 4.6 mm
+    # dip in full_s6 at 0.86x the CPU, bttamp/trajopt/_ows.py)
+    collision_substeps_end: int = 15
     # OWSConfig.termination: "first_feasible" (session 6), "feasible" (sessions 2-5), "optimal"
     termination: str = "first_feasible"
     max_iter: int = 150  # IPOPT iterations per attempt

@@ -220,8 +220,12 @@ feasible both ways. Min collision margin of the dense-40 re-check -0.56 mm (cand
 inside the 1 mm gate and the rows' own tolerance, 1e-4 m^2 = 0.7 mm at l_min 7 cm); a
 160-per-interval re-check of all 673 finds that one candidate 4.6 mm below l_min (toe-tarsus,
 s = 0.96 of the last interval, between two rows 1/16 apart) and every other >= +0.1 mm.
-``collision_substeps_end`` 15 (every 1/32) solved candidate 240 at +53.7 mm (320 points per
-interval), ~6 % more CPU on two others.
+``collision_substeps_end`` 15 (every 1/32; the gait library's default since) solved
+candidate 240 at +53.7 mm (320 points per interval). Its full run (``full_s6_end15``, load
+2.4-8, 26:30 wall): 1,019 CPU s (1,001 in the solves, 1.36 per candidate, +16 % on full_s6's
+1.17: 20.9 iterations and 61 ms per iteration for the passed ones), ~8.5 min wall idle; 666 +
+6 feasible (20 lost, 19 gained against full_s6), 672 pass, 0 fail; min collision margin +1.7
+mm at 40 and +1.6 mm at 160 points per interval (no dip anywhere).
 Not tried (time): variable scaling, multiplier warm starts, fewer stage points, collision rows
 only for the pairs that come close.
 """
