@@ -324,6 +324,15 @@ LAW_DEFAULTS: dict[str, dict] = {
         # The lateral speed integral at the sagittal gain, as measured (60 s walks, pushes
         # 32 / 32); its step-mean v_y stayed <= 0.01 m/s (C plant, 2.0 m/s, 4 seeds, 8 s).
         "speed_integral_lateral_gain": None,
+        # Session 6: the speed integral holds during command ramps (anti-windup). C plant, 0.01
+        # rad noise, 1 m/s^2 ramp, 8 seeds, 10 s: 2.0 m/s 8 / 8 walked with it, 7 / 8 without
+        # (env seed 36 fell at 4.15 s, walked with it: the overshoot after the ramp, step-mean
+        # v_x peak +0.27 against +0.35 m/s); speed error after 3 s +0.034 against +0.043 m/s,
+        # footstep max 3.3 / 3.7 cm; 0 / 0.5 / 1.0 / 1.5 m/s 32 / 32 both ways, speed error
+        # +0.004 / +0.010 / +0.018 / +0.020 against +0.004 / +0.013 / +0.025 / +0.029 m/s,
+        # footsteps unchanged (results/walk_start/s6_cplant_passivity*_hold.json). MJX, 2.0 m/s,
+        # seeds 0-7, 6 s: 16 / 16 both ways, +0.077 against +0.095 m/s over 3-6 s.
+        "speed_integral_hold_rate": 0.1,
         "step_period": 0.3,
         "max_step": 0.8,
         "step_width": 0.12,
