@@ -42,12 +42,15 @@ PD         2.0    0 / 2   (fell 4.00, 4.39 s; not an issue-7 target)
 passivity  0      2 / 2   +0.008/9    0.03 / 0.07-0.08   0.127
 passivity  0.5    2 / 2   +0.014/15   0.12 / 0.16-0.18   0.098-0.099
 passivity  1.0    2 / 2   +0.017/18   0.42 / 0.66-0.67   0.108
-passivity  1.5    2 / 2   +0.016      1.12-1.13 / 1.50   0.134
+passivity  1.5    2 / 2   +0.016      1.12-1.13 / 1.5    0.134
 passivity  2.0    1 / 2   +0.017      2.36 / 4.02        0.145 (seed 8 fell at 4.40 s)
 =========  =====  ======  ==========  =================  ============
 
 The passivity 2.0 m/s falls (session 5 seed 3 at 4.19 s, here seed 8 at 4.40 s) are not one
-start that always fails: seed 3 alone (``scripts/walk_passivity_mjx.py``) walked 8 s.
+start that always fails: seed 3 alone (``scripts/walk_passivity_mjx.py``) walked 8 s. This
+table predates the passivity law's speed-integral ramp hold (``LAW_DEFAULTS``, session 6: on
+the C plant it took the 2.0 m/s noisy starts from 7 / 8 to 8 / 8); the sweep with it is not run
+on this CPU (the GPU request /work/briefs/gpu_requests/s6_walkstart.txt is).
 """
 
 from __future__ import annotations
