@@ -51,6 +51,16 @@ start that always fails: seed 3 alone (``scripts/walk_passivity_mjx.py``) walked
 table predates the passivity law's speed-integral ramp hold (``LAW_DEFAULTS``, session 6: on
 the C plant it took the 2.0 m/s noisy starts from 7 / 8 to 8 / 8); the sweep with it is not run
 on this CPU (the GPU request /work/briefs/gpu_requests/s6_walkstart.txt is).
+
+**60 s with the session-6 defaults, ramp hold included** (lead, CPU here, idle-ish load 1-2, 889 s
+wall with the compile; ``run=s6_cpu_60s 'speeds=[0.0,0.5,1.0,1.5,2.0]' seeds=2 duration_s=60
+chunk_s=10 record_every=100``, the same env seeds 0-9 as above): **every PD robot at 0-1.5 m/s and
+every passivity robot at 0-2.0 m/s walked 60 s** (18 / 18, including passivity 2.0 m/s seed 8,
+which fell at 4.40 s above); speed error +0.002..+0.006 m/s; footsteps median / max: PD 0.39-2.23 /
+<= 2.49 cm, passivity 0.03-2.35 / <= 3.45 cm (2.0 m/s); PD 2.0 m/s fell (4.00, 4.40 s; not a
+target). Its peak-to-valley column (0.051 PD / 0.042 passivity at 0.5 m/s) is NOT comparable: with
+``record_every=100`` the CoM velocity is sampled every 50 ms, which cuts the per-step peaks (the
+table above samples every 5 ms).
 """
 
 from __future__ import annotations
