@@ -20,6 +20,10 @@ Session 3, 60 s (``run=s3_60s_lo/s3_60s_hi duration_s=60 ramp_s=2 settle_s=4
 record_every=20``, 4 speeds per run, 370 / 385 s CPU): no fall at 0-1.5 m/s in 0.25 steps;
 speed error +0.000..+0.002 m/s; footstep error median 0.4-2.2 cm, max 2.4 cm; peak-to-valley
 0.055/0.064/0.072/0.075/0.082/0.096/0.137 m/s; 2.0 m/s fell at 4.4 s.
+
+Session 6 defaults (PD lateral speed integral 0; CPU here, ``run=s6_default``, 62 s CPU + 5 s sys,
+load ~3): no fall; speed error +0.014/+0.018/+0.023 m/s; peak-to-valley 0.074/0.077/0.078 m/s
+(thesis 0.07-0.1); footstep error median 0.7-0.8 cm, max 0.9 cm.
 """
 
 from __future__ import annotations
