@@ -24,6 +24,9 @@
 # 667 + 6 feasible, 673 passed, one 4.6 mm dip at 160 re-check points per interval;
 # full_s6_end15 (these defaults) 1,019 CPU s, 1.36 per candidate (~8.5 min wall idle, CPU / 2),
 # 666 + 6 feasible, 672 passed, no dip at 40 or 160 points per interval (min +1.6 mm).
+# Measured idle (lead, session 6, run=full_s6_idle, load 0.7-2.1): 8 min 55 s wall for the whole
+# command (735 solves, re-check, export), 941 CPU s = 1.26 per candidate, 666 + 6 feasible, 672 / 672
+# passed, min collision margin +1.7 mm at 40 points per interval.
 experiment: gait_library
 run: full
 crossed_limit: -1
