@@ -24,6 +24,8 @@
 #     lateral integral made the PD gait weave from noisy starts), so the PD rows above measured
 #     with the integral on are now walking.speed_integral_lateral_gain=0.5; passivity keeps it.
 #     (step_timing, speed_integral_lateral_gain at the top level: old spellings of walking.*.)
+#   Session 6 defaults in MJX (run=s6_mjx_timing plant=mjx chunk_size=64 seeds=2, CPU here, 9.5 min):
+#     128 / 128 survived, 128 / 128 recovered (Wilson 95% 97-100%), survivors' speed error <= 0.060 m/s.
 experiment: push_demo
 run: walking_cplant
 plant: c
